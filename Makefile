@@ -1,0 +1,47 @@
+# rampmerge — every target sets up the virtual environment first if needed.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.setup-stamp
+SEED   ?= 1
+QUICK  ?=
+
+.PHONY: setup demo test lint format nets bench fig-aor fig-peor clean
+
+$(STAMP): pyproject.toml constraints.txt
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev]'
+	touch $(STAMP)
+
+setup: $(STAMP)  ## venv + pinned install
+
+demo: $(STAMP)  ## one headless ramp-merge episode on the embedded defaults -> results/demo/
+	$(BIN)/rampmerge run --seed $(SEED) --out results/demo
+
+test: $(STAMP)  ## the whole test suite
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)  ## ruff check + ruff format --check
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format: $(STAMP)
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+nets: $(STAMP)  ## sumo_nets/ramp.{nod,edg,con,net}.xml from the default geometry
+	$(BIN)/rampmerge nets --out sumo_nets --name ramp
+
+bench: $(STAMP)  ## loop vs bare SUMO, and the V2X MAC speed
+	$(BIN)/python experiments/bench/bench_loop.py $(if $(QUICK),--quick)
+	$(BIN)/python experiments/bench/bench_v2x.py $(if $(QUICK),--quick)
+
+fig-aor: $(STAMP)  ## AOR vs AoI threshold, standard vs enhanced -> results/fig-aor/
+	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric aor --out results/fig-aor $(if $(QUICK),--quick)
+
+fig-peor: $(STAMP)  ## PEOR vs position-error threshold -> results/fig-peor/
+	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric peor --out results/fig-peor $(if $(QUICK),--quick)
+
+clean:
+	rm -rf results .pytest_cache .ruff_cache

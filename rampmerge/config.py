@@ -1,0 +1,272 @@
+"""The typed experiment configuration: one frozen dataclass per component, composed into one config.
+
+Every field carries its unit in its name or docstring and the paper's default. Values are validated on
+construction (``__post_init__``); TOML loading rejects unknown keys (:func:`load_config`). The resolved
+config is saved next to every run's results (``config.toml``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from rampmerge.config_io import from_mapping, require, to_mapping
+from rampmerge.errors import ConfigError
+from rampmerge.nets.geometry import RampGeometry
+
+CaccGainReading = Literal["sumo-defaults", "paper-literal"]
+
+
+@dataclass(frozen=True)
+class CaccGains:
+    """Gains of SUMO's CACC model (``carFollowModel="CACC"``), resolved from the paper.
+
+    The paper's table lists (k2, k3) per mode as gap-closing 0.45/0.125, gap 0.45/0.05, collision
+    avoidance 0.005/0.05. SUMO's defaults are gap-closing 0.005/0.05, gap 0.45/0.0125, collision avoidance
+    0.45/0.05: the paper's six numbers are SUMO's six defaults with the modes permuted and 0.0125 misprinted
+    as 0.125 (the paper says it uses SUMO's CACC). ``sumo-defaults`` (our default) uses SUMO's assignment;
+    ``paper-literal`` applies the table as printed. Both set the speed-control gain from the paper's
+    k1 = 1.0; SUMO writes the same law as a = speedControlGain * (v - v_d), hence the sign.
+    """
+
+    speed_control_gain: float
+    gap_closing_gain_gap: float
+    gap_closing_gain_gap_dot: float
+    gap_gain_gap: float
+    gap_gain_gap_dot: float
+    collision_avoidance_gain_gap: float
+    collision_avoidance_gain_gap_dot: float
+
+    def sumo_attributes(self) -> dict[str, str]:
+        return {
+            "speedControlGain": repr(self.speed_control_gain),
+            "gapClosingControlGainGap": repr(self.gap_closing_gain_gap),
+            "gapClosingControlGainGapDot": repr(self.gap_closing_gain_gap_dot),
+            "gapControlGainGap": repr(self.gap_gain_gap),
+            "gapControlGainGapDot": repr(self.gap_gain_gap_dot),
+            "collisionAvoidanceGainGap": repr(self.collision_avoidance_gain_gap),
+            "collisionAvoidanceGainGapDot": repr(self.collision_avoidance_gain_gap_dot),
+        }
+
+
+def cacc_gains(reading: CaccGainReading, speed_gain_k1: float) -> CaccGains:
+    """The CACC gains for one reading of the paper's table (see :class:`CaccGains`)."""
+    if reading == "sumo-defaults":
+        return CaccGains(-speed_gain_k1, 0.005, 0.05, 0.45, 0.0125, 0.45, 0.05)
+    return CaccGains(-speed_gain_k1, 0.45, 0.125, 0.45, 0.05, 0.005, 0.05)
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """One vehicle type for every vehicle (paper Table 'Simulation Parameters of V2X')."""
+
+    length_m: float = 4.5
+    """Vehicle length (paper: 4.5 m)."""
+    width_m: float = 2.0
+    """Vehicle width (paper: 2.0 m)."""
+    min_gap_m: float = 2.5
+    """SUMO's standstill gap; gaps are reported net of it, as ``vehicle.getLeader`` does (SUMO default 2.5 m)."""
+    accel_mps2: float = 3.0
+    """Maximum acceleration a_max (paper: 3.0 m/s^2)."""
+    decel_mps2: float = 3.0
+    """Comfortable deceleration |a_min| (paper: 3.0 m/s^2); braking beyond it counts as an emergency brake."""
+    emergency_decel_mps2: float = 9.0
+    """Physical braking limit SUMO may use to avoid a collision (SUMO default for passenger cars: 9 m/s^2)."""
+    max_speed_mps: float = 25.0
+    """v_max (paper: 25 m/s)."""
+    desired_speed_mps: float = 20.0
+    """v_d, the CACC cruise speed (paper: 20 m/s); realised as speedFactor = v_d / lane speed limit, speedDev 0."""
+    headway_s: float = 1.0
+    """CACC time headway T_h, SUMO's ``tau`` (paper: 1.0 s)."""
+    speed_gain_k1: float = 1.0
+    """Speed-control gain k1 (paper: 1.0 1/s)."""
+    cacc_gain_reading: CaccGainReading = "sumo-defaults"
+    """How to map the paper's CACC gain table onto SUMO's modes: "sumo-defaults" or "paper-literal"."""
+    emission_class: str = "HBEFA4/PC_petrol_Euro-4"
+    """SUMO emission class, for fuel/CO2 reporting beside the paper's a^2 proxy."""
+
+    def __post_init__(self) -> None:
+        for name in (
+            "length_m",
+            "width_m",
+            "accel_mps2",
+            "decel_mps2",
+            "max_speed_mps",
+            "desired_speed_mps",
+            "headway_s",
+        ):
+            value = getattr(self, name)
+            require(value > 0, f"vehicle.{name}", value, "> 0")
+        require(self.min_gap_m >= 0, "vehicle.min_gap_m", self.min_gap_m, ">= 0")
+        require(
+            self.emergency_decel_mps2 >= self.decel_mps2,
+            "vehicle.emergency_decel_mps2",
+            self.emergency_decel_mps2,
+            f">= vehicle.decel_mps2 ({self.decel_mps2})",
+        )
+        require(
+            self.desired_speed_mps <= self.max_speed_mps,
+            "vehicle.desired_speed_mps",
+            self.desired_speed_mps,
+            f"<= vehicle.max_speed_mps ({self.max_speed_mps})",
+        )
+        require(self.speed_gain_k1 > 0, "vehicle.speed_gain_k1", self.speed_gain_k1, "> 0")
+
+    @property
+    def gains(self) -> CaccGains:
+        return cacc_gains(self.cacc_gain_reading, self.speed_gain_k1)
+
+
+TrafficMode = Literal["platoon", "inflow"]
+
+
+@dataclass(frozen=True)
+class TrafficConfig:
+    """How vehicles enter an episode.
+
+    ``platoon`` (the paper): at t = 0, each road's adjusting area holds round(rho * L_a) vehicles,
+    rho ~ U(density_min, density_max), with speeds ~ U(initial_speed_min, initial_speed_max) and positions
+    uniform subject to a gap that SUMO's insertion check accepts. ``inflow`` (beyond the paper): vehicles
+    enter at the start of each road as a Poisson stream; statistics start after ``warmup_s``.
+    """
+
+    mode: TrafficMode = "platoon"
+    """"platoon" (paper) or "inflow"."""
+    density_min_veh_per_km: float = 28.0
+    """rho_min per road over the adjusting area (paper: 28 veh/km)."""
+    density_max_veh_per_km: float = 35.0
+    """rho_max per road over the adjusting area (paper: 35 veh/km)."""
+    initial_speed_min_mps: float = 12.0
+    """Lower bound of the initial speed draw. The paper says U(v_min, v_max) = U(0, 25); its authors' code
+    draws 15 +- 3 m/s, which we follow (a standing start at 0 m/s next to 25 m/s is not a merge scenario)."""
+    initial_speed_max_mps: float = 18.0
+    """Upper bound of the initial speed draw (authors' code: 18 m/s)."""
+    main_road: bool = True
+    """Place vehicles on the main road."""
+    merge_road: bool = True
+    """Place vehicles on the merge road (ramp)."""
+    insertion_margin_m: float = 0.5
+    """Extra gap beyond the minimum SUMO's insertion check needs."""
+    inflow_veh_per_h: float = 900.0
+    """Inflow mode only: mean arrivals per hour and road."""
+    warmup_s: float = 60.0
+    """Inflow mode only: time before statistics (summary, objective terms) are collected."""
+
+    def __post_init__(self) -> None:
+        require(self.density_min_veh_per_km > 0, "traffic.density_min_veh_per_km", self.density_min_veh_per_km, "> 0")
+        require(
+            self.density_max_veh_per_km >= self.density_min_veh_per_km,
+            "traffic.density_max_veh_per_km",
+            self.density_max_veh_per_km,
+            f">= traffic.density_min_veh_per_km ({self.density_min_veh_per_km})",
+        )
+        require(
+            self.density_max_veh_per_km <= 140.0,
+            "traffic.density_max_veh_per_km",
+            self.density_max_veh_per_km,
+            "<= 140",
+        )
+        require(self.initial_speed_min_mps >= 0, "traffic.initial_speed_min_mps", self.initial_speed_min_mps, ">= 0")
+        require(
+            self.initial_speed_max_mps >= self.initial_speed_min_mps,
+            "traffic.initial_speed_max_mps",
+            self.initial_speed_max_mps,
+            f">= traffic.initial_speed_min_mps ({self.initial_speed_min_mps})",
+        )
+        require(
+            self.main_road or self.merge_road, "traffic.merge_road", self.merge_road, "true when main_road is false"
+        )
+        require(self.insertion_margin_m >= 0, "traffic.insertion_margin_m", self.insertion_margin_m, ">= 0")
+        require(self.inflow_veh_per_h > 0, "traffic.inflow_veh_per_h", self.inflow_veh_per_h, "> 0")
+        require(self.warmup_s >= 0, "traffic.warmup_s", self.warmup_s, ">= 0")
+
+
+CollisionAction = Literal["warn", "remove"]
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Simulation control."""
+
+    step_length_s: float = 0.1
+    """Traffic step dT (paper: 100 ms)."""
+    duration_s: float = 40.0
+    """Simulated time per episode (paper's V2X runs: 40 s)."""
+    lateral_resolution_m: float = 0.25
+    """SUMO sublane width (``--lateral-resolution``); the sublane model is always on."""
+    collision_action: CollisionAction = "warn"
+    """SUMO ``--collision.action``: "warn" keeps colliders driving, "remove" takes them out (never the default
+    teleport, which distorts trajectories)."""
+    speed_mode: int = 31
+    """SUMO speed mode for commanded vehicles (bitset, 0..63). 31: SUMO still caps the commanded speed at its
+    own safe speed towards the true leader and the lane end (a safety net); 0 or 32: the belief alone rules."""
+    gui: bool = False
+    """Start sumo-gui instead of sumo (for watching; never needed)."""
+
+    def __post_init__(self) -> None:
+        require(0.01 <= self.step_length_s <= 1.0, "sim.step_length_s", self.step_length_s, "0.01 .. 1.0")
+        require(
+            self.step_length_s <= self.duration_s <= 86400.0,
+            "sim.duration_s",
+            self.duration_s,
+            "step_length_s .. 86400",
+        )
+        require(
+            0.05 <= self.lateral_resolution_m <= 2.0,
+            "sim.lateral_resolution_m",
+            self.lateral_resolution_m,
+            "0.05 .. 2.0",
+        )
+        require(0 <= self.speed_mode <= 63, "sim.speed_mode", self.speed_mode, "0 .. 63")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Everything one run needs except the seed and output folder."""
+
+    geometry: RampGeometry = field(default_factory=RampGeometry)
+    traffic: TrafficConfig = field(default_factory=TrafficConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    net_file: str | None = None
+    """Use this ``.net.xml`` instead of building one from ``geometry`` (it must have the same edge ids)."""
+
+    def __post_init__(self) -> None:
+        require(
+            self.vehicle.desired_speed_mps <= self.geometry.speed_limit_mps,
+            "vehicle.desired_speed_mps",
+            self.vehicle.desired_speed_mps,
+            f"<= geometry.speed_limit_mps ({self.geometry.speed_limit_mps})",
+        )
+        if self.net_file is not None and not Path(self.net_file).is_file():
+            raise ConfigError("net_file", self.net_file, "an existing .net.xml file")
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_mapping(self)
+
+    def digest(self) -> str:
+        """Short hash of the resolved config (the same config always gives the same hash)."""
+        import tomli_w
+
+        return hashlib.sha256(tomli_w.dumps(self.to_dict()).encode()).hexdigest()[:12]
+
+
+def config_from_dict(data: dict[str, Any]) -> ExperimentConfig:
+    return from_mapping(ExperimentConfig, data)
+
+
+def load_config(path: str | Path | None) -> ExperimentConfig:
+    """Load a TOML config; ``None`` gives the embedded default (the paper's scenario)."""
+    if path is None:
+        return ExperimentConfig()
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError("--config", str(p), "an existing TOML file")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("--config", str(p), f"valid TOML ({exc})") from None
+    return config_from_dict(data)

@@ -1,0 +1,105 @@
+"""Build frozen config dataclasses from plain mappings (TOML tables) and back.
+
+Why not `cls(**table)`: a misspelt key would be a TypeError traceback, a wrong type would be accepted
+silently. Here every key is checked against the dataclass fields, every value against the field's type,
+and errors name the full dotted field path (``traffic.density_min_veh_per_km``).
+Range checks live in each dataclass's ``__post_init__`` and raise :class:`ConfigError` themselves.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any, Literal, TypeVar, get_args, get_origin, get_type_hints
+
+from rampmerge.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def _convert(value: Any, annotation: Any, path: str) -> Any:
+    origin = get_origin(annotation)
+    if dataclasses.is_dataclass(annotation):
+        if not isinstance(value, Mapping):
+            raise ConfigError(path, value, f"a table of {annotation.__name__} fields")
+        return from_mapping(annotation, value, path)
+    if origin is Literal:
+        choices = get_args(annotation)
+        if value not in choices:
+            raise ConfigError(path, value, "one of " + ", ".join(repr(c) for c in choices))
+        return value
+    if origin in (typing.Union, types.UnionType):
+        args = get_args(annotation)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _convert(value, arg, path)
+            except ConfigError as exc:
+                errors.append(exc.allowed)
+        raise ConfigError(path, value, " or ".join(errors))
+    if origin is tuple:
+        args = get_args(annotation)
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(path, value, "a list")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{path}[{i}]") for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(path, value, f"a list of {len(args)} values")
+        return tuple(_convert(v, a, f"{path}[{i}]") for i, (v, a) in enumerate(zip(args, value, strict=False)))
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(path, value, "true or false")
+        return value
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(path, value, "an integer")
+        return value
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(path, value, "a number")
+        return float(value)
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ConfigError(path, value, "a string")
+        return value
+    return value
+
+
+def from_mapping(cls: type[T], data: Mapping[str, Any], path: str = "") -> T:
+    """Construct dataclass ``cls`` from ``data``, rejecting unknown keys and wrong types.
+
+    Missing keys take the field default. ``path`` prefixes field names in error messages.
+    """
+    hints = get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    prefix = f"{path}." if path else ""
+    for key in data:
+        if key not in fields:
+            raise ConfigError(f"{prefix}{key}", data[key], "one of the known fields: " + ", ".join(sorted(fields)))
+    kwargs = {key: _convert(value, hints[key], f"{prefix}{key}") for key, value in data.items()}
+    return cls(**kwargs)
+
+
+def to_mapping(obj: Any) -> dict[str, Any]:
+    """Plain nested dict of a config dataclass (tuples become lists, None values are dropped for TOML)."""
+
+    def plain(v: Any) -> Any:
+        if dataclasses.is_dataclass(v):
+            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v) if getattr(v, f.name) is not None}
+        if isinstance(v, tuple):
+            return [plain(x) for x in v]
+        return v
+
+    return plain(obj)
+
+
+def require(condition: bool, field: str, value: object, allowed: str) -> None:
+    """Raise :class:`ConfigError` unless ``condition`` holds (for ``__post_init__`` range checks)."""
+    if not condition:
+        raise ConfigError(field, value, allowed)

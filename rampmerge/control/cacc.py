@@ -1,0 +1,40 @@
+"""CACC on beliefs: choose the believed leader and form SUMO's follow request. Pure (no SUMO).
+
+The leader is the nearest believed vehicle ahead in the projected coordinate, which may drive on the
+other road (virtual platooning). Gaps use SUMO's convention: leader rear minus own front minus own minGap,
+which is what ``vehicle.getLeader`` reports and what ``getFollowSpeed`` expects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rampmerge.sim.beliefs import BeliefSet
+
+
+@dataclass(frozen=True, slots=True)
+class FollowRequest:
+    """Ask SUMO's CACC model for the speed that follows this leader."""
+
+    gap_m: float
+    leader_speed_mps: float
+    leader_id: str
+
+
+def follow_request(ego_id: str, ego_projected_m: float, min_gap_m: float, beliefs: BeliefSet) -> FollowRequest | None:
+    """The follow request for the believed leader, or ``None`` when no vehicle is believed ahead (free flow)."""
+    leader = beliefs.nearest_ahead(ego_projected_m, ego_id)
+    if leader is None:
+        return None
+    gap = leader.projected_m - leader.length_m - ego_projected_m - min_gap_m
+    return FollowRequest(gap, leader.speed_mps, leader.vehicle_id)
+
+
+def free_flow_speed_mps(
+    speed_mps: float, accel_mps2: float, step_s: float, allowed_mps: float, max_speed_mps: float
+) -> float:
+    """SUMO's free-flow rule for a vehicle with no leader: min(v + a_max dT, allowed speed, max speed).
+
+    A probe with libsumo 1.28 matched native free flow bit for bit with this rule; the parity test pins it.
+    """
+    return min(speed_mps + accel_mps2 * step_s, allowed_mps, max_speed_mps)

@@ -1,0 +1,124 @@
+"""Map SUMO positions to the paper's frame and to the 1-D projected coordinate.
+
+Projected coordinate (the paper's "distance travelled along the current road to the y-axis", signed):
+for every lane downstream of P and for the main road, it is the paper x of the point; on the merge road
+it is the paper x at the road's end (P) minus the distance still to drive along the road to get there.
+So a ramp vehicle 50 m before P and a main-road vehicle 50 m before P have the same projected coordinate:
+both roads can be ordered as one virtual platoon. Vehicle positions are SUMO's (front bumper centre);
+gaps follow SUMO's convention (leader rear minus follower front minus follower minGap).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from lxml import etree
+
+from rampmerge.errors import ConfigError
+from rampmerge.nets.geometry import MAIN_ADJUST, MAIN_OUT, MERGE_ZONE, RAMP, SUMO_OFFSET_M
+
+REQUIRED_EDGES = (MAIN_ADJUST, MERGE_ZONE, MAIN_OUT, RAMP)
+
+
+def to_paper_xy(sumo_x: float, sumo_y: float) -> tuple[float, float]:
+    return sumo_x - SUMO_OFFSET_M[0], sumo_y - SUMO_OFFSET_M[1]
+
+
+def heading_rad(sumo_angle_deg: float) -> float:
+    """Paper heading Phi (rad, counter-clockwise from +x) of a SUMO angle (deg, clockwise from north)."""
+    phi = math.radians(90.0 - sumo_angle_deg)
+    return math.atan2(math.sin(phi), math.cos(phi))
+
+
+@dataclass(frozen=True)
+class LaneInfo:
+    lane_id: str
+    edge_id: str
+    index: int
+    length_m: float
+    start_xy: tuple[float, float]
+    """Paper (x, y) of the lane's first shape point."""
+    end_xy: tuple[float, float]
+    projected_start_m: float
+    """Projected coordinate of the lane's start: projected = projected_start_m + lane position."""
+    road: str
+    """The paper's ROAD label: "MERGE" on the merge road before P, "MERGING" on the acceleration lane (from P
+    to O, the ramp's junction lane included), "MAIN" on every main-road lane."""
+
+
+@dataclass(frozen=True)
+class NetFrame:
+    """Lane table of one built network; pure lookups after construction."""
+
+    lanes: dict[str, LaneInfo]
+    acceleration_lane_id: str
+    main_lane_ids_in_merge_zone: tuple[str, ...]
+    x_lane_drop_m: float
+    """Paper x where the acceleration lane's drivable part ends (just before O's junction)."""
+    ramp_lane_ids: tuple[str, ...]
+
+    def projected_m(self, lane_id: str, lane_pos_m: float) -> float:
+        return self.lanes[lane_id].projected_start_m + lane_pos_m
+
+    def road_label(self, lane_id: str) -> str:
+        return self.lanes[lane_id].road
+
+    def first_lane_length_m(self, edge_id: str) -> float:
+        return self.lanes[f"{edge_id}_0"].length_m
+
+
+def _parse_shape(text: str) -> list[tuple[float, float]]:
+    pts = []
+    for pair in text.split():
+        x, y = pair.split(",")[:2]
+        pts.append(to_paper_xy(float(x), float(y)))
+    return pts
+
+
+def load_frame(net_path: str | Path) -> NetFrame:
+    """Read lane shapes from a ``.net.xml`` (lxml, no external entities) and build the lane table."""
+    path = Path(net_path)
+    if not path.is_file():
+        raise ConfigError("net_file", str(path), "an existing .net.xml file")
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=False)
+    try:
+        root = etree.parse(str(path), parser).getroot()
+    except etree.XMLSyntaxError as exc:
+        raise ConfigError("net_file", str(path), f"a well-formed SUMO network ({exc})") from None
+    raw: dict[str, tuple[str, int, float, list[tuple[float, float]]]] = {}
+    via_from: dict[str, str] = {}
+    for edge in root.iter("edge"):
+        edge_id = edge.get("id")
+        for lane in edge.iter("lane"):
+            raw[lane.get("id")] = (
+                edge_id,
+                int(lane.get("index")),
+                float(lane.get("length")),
+                _parse_shape(lane.get("shape")),
+            )
+    for conn in root.iter("connection"):
+        if conn.get("via"):
+            via_from[conn.get("via")] = conn.get("from")
+    edges = {v[0] for v in raw.values()}
+    missing = [e for e in REQUIRED_EDGES if e not in edges]
+    if missing:
+        raise ConfigError("net_file", str(path), "a rampmerge network with edges " + ", ".join(REQUIRED_EDGES))
+    ramp_lanes = tuple(sorted(lid for lid, v in raw.items() if v[0] == RAMP))
+    ramp_end_x = max(raw[lid][3][-1][0] for lid in ramp_lanes)
+    lanes: dict[str, LaneInfo] = {}
+    for lane_id, (edge_id, index, length, shape) in raw.items():
+        on_ramp = edge_id == RAMP
+        from_edge = via_from.get(lane_id, edge_id)
+        if on_ramp:
+            projected_start = ramp_end_x - length
+            road = "MERGE"
+        else:
+            projected_start = shape[0][0]
+            on_accel_lane = (edge_id == MERGE_ZONE and index == 0) or from_edge == RAMP
+            road = "MERGING" if on_accel_lane else "MAIN"
+        lanes[lane_id] = LaneInfo(lane_id, edge_id, index, length, shape[0], shape[-1], projected_start, road)
+    accel = f"{MERGE_ZONE}_0"
+    main_in_zone = tuple(sorted(lid for lid, info in lanes.items() if info.edge_id == MERGE_ZONE and info.index > 0))
+    return NetFrame(lanes, accel, main_in_zone, lanes[accel].end_xy[0], ramp_lanes)

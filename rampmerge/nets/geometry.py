@@ -1,0 +1,80 @@
+"""The ramp-merge geometry as a typed description, in the paper's frame.
+
+Paper frame (the RL reward relies on it): x runs along the main road with x = 0 at point O (end of the
+acceleration lane) and point P (start of the acceleration lane) at x = -L_m; y = 0 on the main-lane
+centre line (with several main lanes: the rightmost one, the lane merging vehicles enter); the
+acceleration lane lies on the negative-y side at y = -lane_width.
+
+SUMO coordinates are the paper frame shifted by :data:`SUMO_OFFSET_M` so that netconvert never sees
+negative coordinates (it would shift them itself and the mapping would depend on its heuristics).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from rampmerge.config_io import require
+
+#: SUMO (x, y) of the paper-frame origin. netconvert's --offset.disable-normalization keeps it exact.
+SUMO_OFFSET_M: tuple[float, float] = (1000.0, 500.0)
+
+MAIN_ADJUST = "main_adjust"  #: main road through the adjusting area (before P)
+MERGE_ZONE = "merge_zone"  #: acceleration lane + main lane(s), from P to O
+MAIN_OUT = "main_out"  #: main road after the lane drop at O
+RAMP = "ramp"  #: merge road through the adjusting area, joins at P as the acceleration lane
+
+
+@dataclass(frozen=True)
+class RampGeometry:
+    """Geometry of the on-ramp merge (paper Table 'Simulation Parameters of V2X' for defaults)."""
+
+    adjusting_length_m: float = 200.0
+    """L_a: length of the adjusting area, along each road, before P (paper: 200 m)."""
+    merging_length_m: float = 175.0
+    """L_m: length of the acceleration lane from P to O (paper: 175 m)."""
+    lane_width_m: float = 3.75
+    """R_w: width of every lane (paper: 3.75 m)."""
+    ramp_angle_deg: float = 10.0
+    """Angle between the merge road and the main road in the adjusting area (paper: not given)."""
+    main_lanes: int = 1
+    """Number of main-road lanes (paper: 1)."""
+    downstream_length_m: float = 150.0
+    """Main road after O (issue: at least 100 m), so vehicles leave the merge area before leaving the net."""
+    upstream_length_m: float = 0.0
+    """Extra main road and ramp before the adjusting area (0: vehicles start inside the adjusting area)."""
+    speed_limit_mps: float = 25.0
+    """Lane speed limit; v_max of the paper is 25 m/s."""
+
+    def __post_init__(self) -> None:
+        require(self.adjusting_length_m >= 20.0, "geometry.adjusting_length_m", self.adjusting_length_m, ">= 20")
+        require(self.merging_length_m >= 20.0, "geometry.merging_length_m", self.merging_length_m, ">= 20")
+        require(2.0 <= self.lane_width_m <= 6.0, "geometry.lane_width_m", self.lane_width_m, "2 .. 6")
+        require(1.0 <= self.ramp_angle_deg <= 45.0, "geometry.ramp_angle_deg", self.ramp_angle_deg, "1 .. 45")
+        require(1 <= self.main_lanes <= 4, "geometry.main_lanes", self.main_lanes, "1 .. 4")
+        require(self.downstream_length_m >= 100.0, "geometry.downstream_length_m", self.downstream_length_m, ">= 100")
+        require(self.upstream_length_m >= 0.0, "geometry.upstream_length_m", self.upstream_length_m, ">= 0")
+        require(0.0 < self.speed_limit_mps <= 70.0, "geometry.speed_limit_mps", self.speed_limit_mps, "0 < v <= 70")
+
+    @property
+    def x_p_m(self) -> float:
+        """Paper x of point P (start of the acceleration lane)."""
+        return -self.merging_length_m
+
+    @property
+    def x_main_start_m(self) -> float:
+        """Paper x where the main road begins."""
+        return -self.merging_length_m - self.adjusting_length_m - self.upstream_length_m
+
+    @property
+    def ramp_length_m(self) -> float:
+        """Length of the merge road before P (upstream part plus adjusting area)."""
+        return self.adjusting_length_m + self.upstream_length_m
+
+    def ramp_start_xy(self) -> tuple[float, float]:
+        """Paper (x, y) of the merge road's first point; the road is straight up to P's acceleration lane."""
+        a = math.radians(self.ramp_angle_deg)
+        return (
+            self.x_p_m - self.ramp_length_m * math.cos(a),
+            -self.lane_width_m - self.ramp_length_m * math.sin(a),
+        )

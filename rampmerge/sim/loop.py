@@ -1,0 +1,157 @@
+"""One episode: the single place that states the order of a step.
+
+Each 0.1 s step:
+1. SUMO step (moves vehicles with last step's commands, inserts departures, detects collisions);
+2. read ground truth (subscriptions);
+3. beliefs: the provider takes the truth and decides what each vehicle knows (perfect: everything);
+4. control: every vehicle picks its believed leader and asks SUMO's CACC for the follow speed,
+   or applies SUMO's free-flow rule when it believes no one is ahead;
+5. actuation: ``setSpeed`` for every vehicle, every step. There is one code path in every belief mode;
+   no vehicle is ever handed back to SUMO's own leader search.
+Lane changes stay with SUMO's sublane model (SL2015) until the RL controller takes over laterally.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rampmerge.config import ExperimentConfig
+from rampmerge.control.cacc import follow_request, free_flow_speed_mps
+from rampmerge.nets.build import net_for
+from rampmerge.nets.frame import NetFrame, load_frame
+from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
+from rampmerge.seeding import RunSeeds
+from rampmerge.sim.beliefs import BeliefProvider, PerfectBeliefs
+from rampmerge.sim.session import CollisionRecord, SumoSession
+from rampmerge.traffic import VehicleSpec, inflow_vehicles, platoon_vehicles
+
+log = logging.getLogger(__name__)
+
+TRAJECTORY_COLUMNS = (
+    "time_s",
+    "vehicle_id",
+    "origin",
+    "road",
+    "lane_id",
+    "projected_m",
+    "x_m",
+    "y_m",
+    "speed_mps",
+    "accel_mps2",
+    "heading_rad",
+    "steering_rad",
+    "control_mode",
+    "leader_id",
+    "gap_m",
+    "fuel_mg_per_s",
+    "co2_mg_per_s",
+)
+
+EVENT_COLUMNS = ("time_s", "event", "vehicle_id", "other_id", "detail")
+
+
+@dataclass
+class EpisodeResult:
+    """Everything an episode produced, in memory (writing it is :mod:`rampmerge.sim.outputs`' job)."""
+
+    specs: list[VehicleSpec]
+    trajectory_rows: list[tuple] = field(default_factory=list)
+    events: list[tuple] = field(default_factory=list)
+    collisions: list[CollisionRecord] = field(default_factory=list)
+    vehicle_steps: int = 0
+    commanded_vehicle_steps: int = 0
+    not_inserted: int = 0
+
+
+def resolve_net(config: ExperimentConfig) -> Path:
+    """The network of a config: its ``net_file`` if given, else the geometry's net (built if missing)."""
+    if config.net_file is not None:
+        return Path(config.net_file)
+    return net_for(config.geometry)
+
+
+def draw_traffic(config: ExperimentConfig, seeds: RunSeeds, frame: NetFrame) -> list[VehicleSpec]:
+    rng = seeds.traffic_rng()
+    if config.traffic.mode == "inflow":
+        return inflow_vehicles(rng, config.sim.duration_s, config.sim.step_length_s, config.traffic)
+    lengths = {"main": frame.first_lane_length_m(MAIN_ADJUST), "ramp": frame.first_lane_length_m(RAMP)}
+    return platoon_vehicles(rng, config.geometry, lengths, config.traffic, config.vehicle)
+
+
+def run_episode(
+    config: ExperimentConfig,
+    seeds: RunSeeds,
+    net_path: Path,
+    beliefs: BeliefProvider | None = None,
+    on_step: Callable[[SumoSession, float], None] | None = None,
+) -> EpisodeResult:
+    """Run one episode through the belief seam and return its records.
+
+    ``beliefs`` defaults to perfect beliefs. ``on_step(session, time_s)`` is called after each step's
+    actuation (for tests and instrumentation; it must not command vehicles).
+    """
+    frame = load_frame(net_path)
+    specs = draw_traffic(config, seeds, frame)
+    vehicle = config.vehicle
+    dt = config.sim.step_length_s
+    n_steps = round(config.sim.duration_s / dt)
+    provider = beliefs if beliefs is not None else PerfectBeliefs(vehicle.length_m)
+    origin_of = {s.vehicle_id: s.origin for s in specs}
+    result = EpisodeResult(specs)
+    rows = result.trajectory_rows
+    last_mode: dict[str, str] = {}
+    merged: set[str] = set()
+    nan = float("nan")
+
+    with SumoSession(config, net_path, frame, seeds.sumo_seed) as session:
+        for spec in specs:
+            session.add_vehicle(spec)
+        for k in range(n_steps + 1):
+            session.step()
+            t = session.time_s
+            truth = session.states()
+            for c in session.collisions():
+                result.collisions.append(c)
+                result.events.append((t, "collision", c.collider, c.victim, c.kind))
+            for vid in session.arrived_ids():
+                result.events.append((t, "arrival", vid, "", ""))
+            provider.update(t, truth)
+            for vid, s in truth.items():
+                if vid not in last_mode:
+                    session.set_speed_mode(vid, config.sim.speed_mode)
+                    result.events.append((t, "insertion", vid, "", s.lane_id))
+                request = follow_request(vid, s.projected_m, vehicle.min_gap_m, provider.beliefs_of(vid))
+                if request is None:
+                    mode, leader_id, gap = "free", "", nan
+                    v_next = free_flow_speed_mps(
+                        s.speed_mps, vehicle.accel_mps2, dt, session.allowed_speed(vid), vehicle.max_speed_mps
+                    )
+                else:
+                    mode, leader_id, gap = "cacc", request.leader_id, request.gap_m
+                    v_next = session.follow_speed(
+                        vid, s.speed_mps, request.gap_m, request.leader_speed_mps, vehicle.decel_mps2, request.leader_id
+                    )
+                session.set_speed(vid, v_next)
+                result.commanded_vehicle_steps += 1
+                if last_mode.get(vid, mode) != mode:
+                    result.events.append((t, "mode_switch", vid, leader_id, f"{last_mode[vid]}->{mode}"))
+                last_mode[vid] = mode
+                origin = origin_of[vid]
+                if origin == "ramp" and s.road == "MAIN" and vid not in merged:
+                    merged.add(vid)
+                    result.events.append((t, "merge", vid, "", s.lane_id))
+                rows.append(
+                    (
+                        t, vid, origin, s.road, s.lane_id, s.projected_m, s.x_m, s.y_m, s.speed_mps, s.accel_mps2,
+                        s.heading_rad, nan, mode, leader_id, gap, s.fuel_mg_per_s, s.co2_mg_per_s,
+                    )
+                )  # fmt: skip
+            result.vehicle_steps += len(truth)
+            if on_step is not None:
+                on_step(session, t)
+            if k == 0 and config.traffic.mode == "platoon":
+                result.not_inserted = session.pending_count()
+    return result

@@ -1,0 +1,57 @@
+"""Run one seeded episode and write its folder: the function the CLI and the batch runner call."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from rampmerge.config import ExperimentConfig
+from rampmerge.seeding import split_seed
+from rampmerge.sim.loop import EVENT_COLUMNS, TRAJECTORY_COLUMNS, EpisodeResult, resolve_net, run_episode
+from rampmerge.sim.outputs import table, versions, write_csv, write_manifest, write_toml
+from rampmerge.sim.summary import SUMMARY_COLUMNS, summarize
+
+
+def summary_of(config: ExperimentConfig, seed: int, result: EpisodeResult, traj: pd.DataFrame) -> dict[str, object]:
+    """The summary row of an episode whose trajectory table is ``traj``."""
+    since = config.traffic.warmup_s if config.traffic.mode == "inflow" else 0.0
+    return summarize(
+        traj,
+        seed=seed,
+        config_hash=config.digest(),
+        n_collisions=len(result.collisions),
+        decel_mps2=config.vehicle.decel_mps2,
+        x_p_m=config.geometry.x_p_m,
+        step_s=config.sim.step_length_s,
+        commanded_vehicle_steps=result.commanded_vehicle_steps,
+        not_inserted=result.not_inserted,
+        since_s=since,
+    )
+
+
+def run_to_folder(config: ExperimentConfig, seed: int, out_dir: Path) -> dict[str, object]:
+    """Run one episode and write ``trajectories.csv``, ``events.csv``, ``config.toml``, ``manifest.json``
+    and, last, ``summary.csv`` into ``out_dir``. Returns the summary row."""
+    seeds = split_seed(seed)
+    net = resolve_net(config)
+    result = run_episode(config, seeds, net)
+    traj = table(result.trajectory_rows, TRAJECTORY_COLUMNS)
+    summary = summary_of(config, seed, result, traj)
+    write_csv(out_dir / "trajectories.csv", traj)
+    write_csv(out_dir / "events.csv", table(result.events, EVENT_COLUMNS))
+    write_toml(out_dir / "config.toml", config.to_dict())
+    write_manifest(
+        out_dir / "manifest.json",
+        {
+            "versions": versions(),
+            "seed": seed,
+            "sumo_seed": seeds.sumo_seed,
+            "seed_streams": {"traffic": list(seeds.traffic.spawn_key), "v2x": list(seeds.v2x.spawn_key),
+                             "policy": list(seeds.policy.spawn_key)},
+            "config_hash": config.digest(),
+            "net_file": net.name,
+        },
+    )  # fmt: skip
+    write_csv(out_dir / "summary.csv", pd.DataFrame([summary], columns=list(SUMMARY_COLUMNS)))
+    return summary

@@ -1,0 +1,233 @@
+"""The SUMO session: the only module that calls libsumo.
+
+libsumo runs one simulation per process and is not thread-safe; :class:`SumoSession` refuses a second
+live instance in the same process. Parallel work means processes (spawn).
+
+Time convention: SUMO inserts and moves vehicles inside ``simulationStep``; after the step, libsumo's clock
+already shows the next step's time. States read after a step are labelled with the step they belong to
+(``time_s = clock - step_length``), as SUMO's own fcd-output does, so vehicles inserted at t = 0 are seen
+at t = 0 exactly where they were drawn.
+"""
+
+from __future__ import annotations
+
+import logging
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from rampmerge.config import ExperimentConfig
+from rampmerge.errors import SumoError
+from rampmerge.nets.frame import NetFrame, heading_rad, to_paper_xy
+from rampmerge.sim.vtypes import VTYPE_ID, vtype_xml
+from rampmerge.sumo_tools import INSTALL_HINT, check_versions, sumo_binary
+from rampmerge.traffic import ROUTES, VehicleSpec
+
+log = logging.getLogger(__name__)
+
+_live_session: SumoSession | None = None
+
+
+def _libsumo():
+    try:
+        import libsumo
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise SumoError(f"libsumo is not importable ({exc}); {INSTALL_HINT}") from exc
+    return libsumo
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """Ground truth of one vehicle at one step (paper frame; SUMO's front-bumper reference point)."""
+
+    vehicle_id: str
+    lane_id: str
+    lane_index: int
+    lane_pos_m: float
+    projected_m: float
+    x_m: float
+    y_m: float
+    speed_mps: float
+    accel_mps2: float
+    heading_rad: float
+    road: str
+    fuel_mg_per_s: float
+    co2_mg_per_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class CollisionRecord:
+    time_s: float
+    collider: str
+    victim: str
+    kind: str
+    lane_id: str
+    pos_m: float
+
+
+class SumoSession:
+    """One libsumo simulation of one episode."""
+
+    def __init__(self, config: ExperimentConfig, net_path: Path, frame: NetFrame, sumo_seed: int) -> None:
+        self._config = config
+        self._net_path = net_path
+        self._frame = frame
+        self._sumo_seed = sumo_seed
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        self._ls = None
+        self._step_length = config.sim.step_length_s
+        self._subscribed: set[str] = set()
+
+    def argv(self, additional_file: Path) -> list[str]:
+        sim = self._config.sim
+        binary = "sumo-gui" if sim.gui else "sumo"
+        return [
+            str(sumo_binary(binary)),
+            "--net-file", str(self._net_path),
+            "--additional-files", str(additional_file),
+            "--step-length", repr(sim.step_length_s),
+            "--seed", str(self._sumo_seed),
+            "--lateral-resolution", repr(sim.lateral_resolution_m),
+            "--collision.action", sim.collision_action,
+            "--collision.check-junctions", "true",
+            "--begin", "0",
+            "--no-step-log", "true",
+            "--no-warnings", "true",
+            "--duration-log.disable", "true",
+        ]  # fmt: skip
+
+    def __enter__(self) -> SumoSession:
+        global _live_session
+        if _live_session is not None:
+            raise SumoError("a SUMO session is already running in this process (libsumo allows one per process)")
+        check_versions()
+        ls = _libsumo()
+        self._tmp = tempfile.TemporaryDirectory(prefix="rampmerge-")
+        add_file = Path(self._tmp.name) / "vtypes.add.xml"
+        vtype_xml(self._config.vehicle, self._config.geometry).write(
+            str(add_file), xml_declaration=True, encoding="UTF-8"
+        )
+        try:
+            ls.start(self.argv(add_file))
+        except Exception as exc:  # libsumo raises its own TraCIException/FatalError types
+            self._tmp.cleanup()
+            raise SumoError(f"SUMO failed to start: {exc}") from exc
+        self._ls = ls
+        _live_session = self
+        for origin, edges in ROUTES.items():
+            ls.route.add(f"route_{origin}", list(edges))
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        global _live_session
+        if self._ls is not None:
+            self._ls.close()
+            self._ls = None
+        _live_session = None
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+    # -- traffic -----------------------------------------------------------------------------------------
+    def add_vehicle(self, spec: VehicleSpec) -> None:
+        self._ls.vehicle.add(
+            spec.vehicle_id,
+            f"route_{spec.origin}",
+            typeID=VTYPE_ID,
+            depart=repr(spec.depart_s),
+            departLane=str(spec.depart_lane),
+            departPos=repr(spec.depart_pos_m),
+            departSpeed=repr(spec.depart_speed_mps),
+        )
+
+    # -- stepping ----------------------------------------------------------------------------------------
+    def step(self) -> None:
+        ls = self._ls
+        ls.simulationStep()
+        tc = ls.constants
+        for vid in ls.simulation.getDepartedIDList():
+            ls.vehicle.subscribe(
+                vid,
+                (
+                    tc.VAR_LANE_ID,
+                    tc.VAR_LANE_INDEX,
+                    tc.VAR_LANEPOSITION,
+                    tc.VAR_POSITION,
+                    tc.VAR_SPEED,
+                    tc.VAR_ACCELERATION,
+                    tc.VAR_ANGLE,
+                    tc.VAR_FUELCONSUMPTION,
+                    tc.VAR_CO2EMISSION,
+                ),
+            )
+
+    @property
+    def time_s(self) -> float:
+        """Time of the step whose states are visible now (see module docstring)."""
+        return round(self._ls.simulation.getTime() - self._step_length, 9)
+
+    def states(self) -> dict[str, VehicleState]:
+        """Ground truth of every vehicle in the network, keyed by id, in SUMO's (deterministic) order."""
+        tc = self._ls.constants
+        frame = self._frame
+        out: dict[str, VehicleState] = {}
+        for vid, r in self._ls.vehicle.getAllSubscriptionResults().items():
+            lane_id = r[tc.VAR_LANE_ID]
+            lane_pos = r[tc.VAR_LANEPOSITION]
+            x, y = to_paper_xy(*r[tc.VAR_POSITION])
+            out[vid] = VehicleState(
+                vid,
+                lane_id,
+                r[tc.VAR_LANE_INDEX],
+                lane_pos,
+                frame.projected_m(lane_id, lane_pos),
+                x,
+                y,
+                r[tc.VAR_SPEED],
+                r[tc.VAR_ACCELERATION],
+                heading_rad(r[tc.VAR_ANGLE]),
+                frame.road_label(lane_id),
+                r[tc.VAR_FUELCONSUMPTION],
+                r[tc.VAR_CO2EMISSION],
+            )
+        return out
+
+    def arrived_ids(self) -> tuple[str, ...]:
+        return tuple(self._ls.simulation.getArrivedIDList())
+
+    def pending_count(self) -> int:
+        return len(self._ls.simulation.getPendingVehicles())
+
+    def collisions(self) -> list[CollisionRecord]:
+        t = self.time_s
+        return [
+            CollisionRecord(t, c.collider, c.victim, c.type, c.lane, c.pos) for c in self._ls.simulation.getCollisions()
+        ]
+
+    # -- control -----------------------------------------------------------------------------------------
+    def follow_speed(
+        self,
+        vehicle_id: str,
+        speed_mps: float,
+        gap_m: float,
+        leader_speed_mps: float,
+        leader_max_decel_mps2: float,
+        leader_id: str,
+    ) -> float:
+        """SUMO's own car-following answer (CACC) for a given, possibly believed, leader.
+
+        Call it at most once per vehicle and step: SUMO's CACC updates per-vehicle mode state in it.
+        An empty or departed ``leader_id`` means "no CAV leader" to CACC, which then falls back to ACC.
+        """
+        return self._ls.vehicle.getFollowSpeed(
+            vehicle_id, speed_mps, gap_m, leader_speed_mps, leader_max_decel_mps2, leader_id
+        )
+
+    def allowed_speed(self, vehicle_id: str) -> float:
+        return self._ls.vehicle.getAllowedSpeed(vehicle_id)
+
+    def set_speed(self, vehicle_id: str, speed_mps: float) -> None:
+        self._ls.vehicle.setSpeed(vehicle_id, speed_mps)
+
+    def set_speed_mode(self, vehicle_id: str, speed_mode: int) -> None:
+        self._ls.vehicle.setSpeedMode(vehicle_id, speed_mode)

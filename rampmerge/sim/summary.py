@@ -1,0 +1,107 @@
+"""Per-run summary metrics computed from an episode's trajectories (pure: pandas in, dict out).
+
+Definitions (documented in the README too):
+- emergency brake: a step whose deceleration exceeds the vehicle's comfortable ``decel`` (libsumo
+  exposes no emergency-braking flag); counted as onsets per vehicle (a run of consecutive such steps is one).
+- the paper's objective terms, over merging (ramp-origin) vehicles while they are in the merging area
+  (P <= x <= O): sum of a^2 (m^2/s^4), sum of |da/dt| (m/s^3), sum of |dPhi/dt| (rad/s), each over steps;
+  the paper writes signed differences, which would reward oscillation sign flips cancelling out, so we
+  take absolute values as its stated intent (comfort) requires.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+SUMMARY_COLUMNS = (
+    "seed",
+    "config_hash",
+    "n_vehicles",
+    "n_merging_vehicles",
+    "merges",
+    "collisions",
+    "emergency_brakes",
+    "mean_speed_mps",
+    "min_time_gap_s",
+    "objective_sum_accel_sq",
+    "objective_sum_abs_jerk",
+    "objective_sum_abs_yaw_rate",
+    "objective_total",
+    "fuel_g",
+    "co2_g",
+    "vehicle_steps",
+    "commanded_vehicle_steps",
+    "not_inserted",
+)
+
+
+def emergency_brake_onsets(traj: pd.DataFrame, decel_mps2: float) -> pd.DataFrame:
+    """Rows where a vehicle starts braking harder than ``decel_mps2`` (the previous step did not)."""
+    hard = traj["accel_mps2"] < -(decel_mps2 + 1e-6)
+    previous = hard.groupby(traj["vehicle_id"], sort=False).shift(1, fill_value=False)
+    return traj[hard & ~previous]
+
+
+def objective_terms(traj: pd.DataFrame, x_p_m: float, step_s: float) -> dict[str, float]:
+    """The paper's objective terms over ramp-origin vehicles inside the merging area."""
+    merging = traj[(traj["origin"] == "ramp") & (traj["x_m"] >= x_p_m) & (traj["x_m"] <= 0.0)]
+    sum_a2 = float((merging["accel_mps2"] ** 2).sum())
+    grouped = merging.groupby("vehicle_id", sort=False)
+    jerk = grouped["accel_mps2"].diff().abs() / step_s
+    heading = grouped["heading_rad"].diff()
+    yaw_rate = np.abs(np.arctan2(np.sin(heading), np.cos(heading))) / step_s
+    terms = {
+        "objective_sum_accel_sq": sum_a2,
+        "objective_sum_abs_jerk": float(jerk.sum()),
+        "objective_sum_abs_yaw_rate": float(np.nansum(yaw_rate)),
+    }
+    terms["objective_total"] = sum(terms.values())
+    return terms
+
+
+def min_time_gap_s(traj: pd.DataFrame) -> float:
+    """Smallest believed-leader time gap (gap / own speed) over all CACC steps with speed > 1 m/s."""
+    following = traj[(traj["control_mode"] == "cacc") & (traj["speed_mps"] > 1.0)]
+    if following.empty:
+        return float("nan")
+    return float((following["gap_m"] / following["speed_mps"]).min())
+
+
+def summarize(
+    traj: pd.DataFrame,
+    *,
+    seed: int,
+    config_hash: str,
+    n_collisions: int,
+    decel_mps2: float,
+    x_p_m: float,
+    step_s: float,
+    commanded_vehicle_steps: int,
+    not_inserted: int,
+    since_s: float = 0.0,
+) -> dict[str, object]:
+    """One summary row. ``since_s`` drops a warm-up (inflow mode) from every statistic but the counts of vehicles."""
+    window = traj[traj["time_s"] >= since_s - 1e-9]
+    ids = traj["vehicle_id"].unique()
+    merging_ids = traj.loc[traj["origin"] == "ramp", "vehicle_id"].unique()
+    merged = traj[(traj["origin"] == "ramp") & (traj["road"] == "MAIN")]["vehicle_id"].nunique()
+    row: dict[str, object] = {
+        "seed": seed,
+        "config_hash": config_hash,
+        "n_vehicles": len(ids),
+        "n_merging_vehicles": len(merging_ids),
+        "merges": int(merged),
+        "collisions": int(n_collisions),
+        "emergency_brakes": len(emergency_brake_onsets(window, decel_mps2)),
+        "mean_speed_mps": float(window["speed_mps"].mean()) if len(window) else float("nan"),
+        "min_time_gap_s": min_time_gap_s(window),
+    }
+    row.update(objective_terms(window, x_p_m, step_s))
+    # SUMO reports mg/s per step; integrate over the step and convert to grams.
+    row["fuel_g"] = float(window["fuel_mg_per_s"].sum() * step_s / 1000.0)
+    row["co2_g"] = float(window["co2_mg_per_s"].sum() * step_s / 1000.0)
+    row["vehicle_steps"] = len(traj)
+    row["commanded_vehicle_steps"] = int(commanded_vehicle_steps)
+    row["not_inserted"] = int(not_inserted)
+    return row

@@ -1,0 +1,44 @@
+"""The SUMO vehicle type of every vehicle, as an additional-file XML tree (pure)."""
+
+from __future__ import annotations
+
+from lxml import etree
+
+from rampmerge.config import VehicleConfig
+from rampmerge.nets.geometry import RampGeometry
+
+VTYPE_ID = "cacc"
+
+
+def vtype_attributes(vehicle: VehicleConfig, geometry: RampGeometry) -> dict[str, str]:
+    """SUMO attributes: native CACC car following, SL2015 sublane lane changing, no random draws.
+
+    ``speedFactor`` = v_d / lane limit with ``speedDev`` 0, because SUMO's CACC cruises at
+    lane limit x speedFactor and would otherwise draw a per-vehicle factor behind the seed's back.
+    """
+    attrs = {
+        "id": VTYPE_ID,
+        "vClass": "passenger",
+        "carFollowModel": "CACC",
+        "laneChangeModel": "SL2015",
+        "length": repr(vehicle.length_m),
+        "width": repr(vehicle.width_m),
+        "minGap": repr(vehicle.min_gap_m),
+        "accel": repr(vehicle.accel_mps2),
+        "decel": repr(vehicle.decel_mps2),
+        "emergencyDecel": repr(vehicle.emergency_decel_mps2),
+        "apparentDecel": repr(vehicle.decel_mps2),
+        "maxSpeed": repr(vehicle.max_speed_mps),
+        "speedFactor": repr(vehicle.desired_speed_mps / geometry.speed_limit_mps),
+        "speedDev": "0",
+        "tau": repr(vehicle.headway_s),
+        "emissionClass": vehicle.emission_class,
+    }
+    attrs.update(vehicle.gains.sumo_attributes())
+    return attrs
+
+
+def vtype_xml(vehicle: VehicleConfig, geometry: RampGeometry) -> etree._ElementTree:
+    root = etree.Element("additional")
+    etree.SubElement(root, "vType", attrib=vtype_attributes(vehicle, geometry))
+    return etree.ElementTree(root)

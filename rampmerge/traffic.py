@@ -1,0 +1,136 @@
+"""Seeded traffic generation: which vehicles enter, where, when and how fast. Pure (no SUMO).
+
+Insertion safety: SUMO's insertion check accepts a follower behind a leader when the net gap (after
+minGap) covers about ``v_f * tau + max(0, v_f^2 - v_l^2) / (2 b)`` (b = the follower's decel); probed
+with libsumo 1.28 (16/16 m/s: 16.0 m; 18/12 m/s: 47.7 m; 15/12 m/s: 28.4 m, against 16.0, 48.0 and 28.5
+from the formula). We draw with that gap plus ``insertion_margin_m``, so every drawn vehicle is in the
+network at t = 0 exactly as drawn (tests check it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from rampmerge.config import TrafficConfig, VehicleConfig
+from rampmerge.errors import ConfigError
+from rampmerge.nets.geometry import MAIN_ADJUST, MAIN_OUT, MERGE_ZONE, RAMP, RampGeometry
+
+Origin = Literal["main", "ramp"]
+
+ROUTES: dict[str, tuple[str, ...]] = {
+    "main": (MAIN_ADJUST, MERGE_ZONE, MAIN_OUT),
+    "ramp": (RAMP, MERGE_ZONE, MAIN_OUT),
+}
+
+MAX_PLACEMENT_ATTEMPTS = 1000
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """One vehicle to insert."""
+
+    vehicle_id: str
+    origin: Origin
+    depart_s: float
+    depart_pos_m: float
+    """Front-bumper position on the route's first lane."""
+    depart_speed_mps: float
+    depart_lane: int = 0
+
+
+def insertion_gap_m(v_follower_mps: np.ndarray, v_leader_mps: np.ndarray, vehicle: VehicleConfig) -> np.ndarray:
+    """Net gap (after minGap) SUMO's insertion check needs between a follower and its leader."""
+    closing = np.maximum(0.0, v_follower_mps**2 - v_leader_mps**2) / (2.0 * vehicle.decel_mps2)
+    return v_follower_mps * vehicle.headway_s + closing
+
+
+def draw_road_platoon(
+    rng: np.random.Generator,
+    n_vehicles: int,
+    start_m: float,
+    end_m: float,
+    traffic: TrafficConfig,
+    vehicle: VehicleConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Front positions (ascending) and speeds of ``n_vehicles`` on [start_m, end_m] of one lane.
+
+    Speeds are i.i.d. uniform; positions are uniform given that every gap is insertion-safe
+    (rejection on the speeds, then the free length split by a flat Dirichlet).
+    """
+    if n_vehicles == 0:
+        return np.zeros(0), np.zeros(0)
+    usable_m = end_m - start_m - vehicle.length_m
+    for _ in range(MAX_PLACEMENT_ATTEMPTS):
+        speeds = rng.uniform(traffic.initial_speed_min_mps, traffic.initial_speed_max_mps, n_vehicles)
+        spacing = (
+            vehicle.length_m
+            + vehicle.min_gap_m
+            + traffic.insertion_margin_m
+            + insertion_gap_m(speeds[:-1], speeds[1:], vehicle)
+        )
+        slack = usable_m - spacing.sum()
+        if slack < 0:
+            continue
+        pieces = rng.dirichlet(np.ones(n_vehicles + 1)) * slack
+        fronts = start_m + vehicle.length_m + pieces[0] + np.concatenate(([0.0], np.cumsum(spacing + pieces[1:-1])))
+        return fronts, speeds
+    raise ConfigError(
+        "traffic.density_max_veh_per_km",
+        traffic.density_max_veh_per_km,
+        f"a density at which {n_vehicles} vehicles fit insertion-safely in {end_m - start_m:.0f} m at "
+        f"{traffic.initial_speed_min_mps}-{traffic.initial_speed_max_mps} m/s with headway {vehicle.headway_s} s",
+    )
+
+
+def platoon_vehicles(
+    rng: np.random.Generator,
+    geometry: RampGeometry,
+    first_lane_length_m: dict[Origin, float],
+    traffic: TrafficConfig,
+    vehicle: VehicleConfig,
+) -> list[VehicleSpec]:
+    """The paper's start: each road's adjusting area filled at a drawn density, all departing at t = 0.
+
+    ``first_lane_length_m`` gives the built length of each route's first lane (netconvert trims edges at
+    junctions, so the adjusting area ends where that lane ends). Ids count from the front: ``main.0`` leads.
+    """
+    specs: list[VehicleSpec] = []
+    for origin, enabled in (("main", traffic.main_road), ("ramp", traffic.merge_road)):
+        if not enabled:
+            continue
+        density = rng.uniform(traffic.density_min_veh_per_km, traffic.density_max_veh_per_km)
+        n = round(density * geometry.adjusting_length_m / 1000.0)
+        end = first_lane_length_m[origin]
+        start = max(0.0, end - geometry.adjusting_length_m)
+        fronts, speeds = draw_road_platoon(rng, n, start, end, traffic, vehicle)
+        for rank, i in enumerate(range(n - 1, -1, -1)):
+            specs.append(VehicleSpec(f"{origin}.{rank}", origin, 0.0, float(fronts[i]), float(speeds[i])))
+    return specs
+
+
+def inflow_vehicles(
+    rng: np.random.Generator, duration_s: float, step_length_s: float, traffic: TrafficConfig
+) -> list[VehicleSpec]:
+    """Beyond the paper: Poisson arrivals at the start of each road over the whole run.
+
+    Vehicles depart at position 0 with a drawn speed; SUMO delays an arrival that would be unsafe.
+    """
+    specs: list[VehicleSpec] = []
+    rate_per_s = traffic.inflow_veh_per_h / 3600.0
+    for origin, enabled in (("main", traffic.main_road), ("ramp", traffic.merge_road)):
+        if not enabled:
+            continue
+        t, k = 0.0, 0
+        while True:
+            t += rng.exponential(1.0 / rate_per_s)
+            if t >= duration_s:
+                break
+            speed = rng.uniform(traffic.initial_speed_min_mps, traffic.initial_speed_max_mps)
+            depart_s = round(round(t / step_length_s) * step_length_s, 6)  # departures happen on step boundaries
+            specs.append(VehicleSpec(f"{origin}.{k}", origin, depart_s, 0.0, float(speed)))
+            k += 1
+    specs.sort(key=lambda s: (s.depart_s, s.vehicle_id))
+    return specs
