@@ -149,7 +149,10 @@ class TrafficConfig:
     merge_road: bool = True
     """Place vehicles on the merge road (ramp)."""
     insertion_margin_m: float = 0.5
-    """Extra gap beyond the minimum SUMO's insertion check needs."""
+    """Extra gap beyond the minimum SUMO's insertion check needs (m)."""
+    insertion_speed_margin_mps: float = 1.0
+    """The insertion gap is computed as if the follower were this much faster (m/s): SUMO's CACC insertion
+    check is stepwise and needs up to ~3.4 m more than the smooth formula (see rampmerge.traffic)."""
     inflow_veh_per_h: float = 900.0
     """Inflow mode only: mean arrivals per hour and road."""
     warmup_s: float = 60.0
@@ -180,11 +183,22 @@ class TrafficConfig:
             self.main_road or self.merge_road, "traffic.merge_road", self.merge_road, "true when main_road is false"
         )
         require(self.insertion_margin_m >= 0, "traffic.insertion_margin_m", self.insertion_margin_m, ">= 0")
+        require(
+            self.insertion_speed_margin_mps >= 0,
+            "traffic.insertion_speed_margin_mps",
+            self.insertion_speed_margin_mps,
+            ">= 0",
+        )
         require(self.inflow_veh_per_h > 0, "traffic.inflow_veh_per_h", self.inflow_veh_per_h, "> 0")
         require(self.warmup_s >= 0, "traffic.warmup_s", self.warmup_s, ">= 0")
 
 
 CollisionAction = Literal["warn", "remove"]
+
+#: SUMO speed modes: 31 = all checks (safe speed, max accel, max decel, right of way, red light);
+#: 24 = right of way and red light only (no conflicts exist on the ramp net), the loop bounds the rest.
+SPEED_MODE_SAFETY_NET = 31
+SPEED_MODE_BELIEF_ONLY = 24
 
 
 @dataclass(frozen=True)
@@ -200,9 +214,12 @@ class SimConfig:
     collision_action: CollisionAction = "warn"
     """SUMO ``--collision.action``: "warn" keeps colliders driving, "remove" takes them out (never the default
     teleport, which distorts trajectories)."""
-    speed_mode: int = 31
-    """SUMO speed mode for commanded vehicles (bitset, 0..63). 31: SUMO still caps the commanded speed at its
-    own safe speed towards the true leader and the lane end (a safety net); 0 or 32: the belief alone rules."""
+    safety_net: bool = True
+    """Keep SUMO's own safe-speed check on commanded speeds (speed mode 31): SUMO then caps every command at
+    the speed that is safe towards the vehicle's *true* same-lane leader, so ground truth leaks into
+    control whenever a belief is too optimistic. ``false`` uses speed mode 24 (no safe-speed, acceleration
+    or deceleration checks by SUMO; the loop itself bounds commands by a_max and the emergency
+    deceleration): beliefs alone decide, and stale beliefs can cause collisions."""
     gui: bool = False
     """Start sumo-gui instead of sumo (for watching; never needed)."""
 
@@ -220,7 +237,11 @@ class SimConfig:
             self.lateral_resolution_m,
             "0.05 .. 2.0",
         )
-        require(0 <= self.speed_mode <= 63, "sim.speed_mode", self.speed_mode, "0 .. 63")
+
+    @property
+    def speed_mode(self) -> int:
+        """SUMO speed-mode bitset applied to every vehicle (see ``safety_net``)."""
+        return SPEED_MODE_SAFETY_NET if self.safety_net else SPEED_MODE_BELIEF_ONLY
 
 
 @dataclass(frozen=True)

@@ -1,10 +1,12 @@
 """Seeded traffic generation: which vehicles enter, where, when and how fast. Pure (no SUMO).
 
-Insertion safety: SUMO's insertion check accepts a follower behind a leader when the net gap (after
-minGap) covers about ``v_f * tau + max(0, v_f^2 - v_l^2) / (2 b)`` (b = the follower's decel); probed
-with libsumo 1.28 (16/16 m/s: 16.0 m; 18/12 m/s: 47.7 m; 15/12 m/s: 28.4 m, against 16.0, 48.0 and 28.5
-from the formula). We draw with that gap plus ``insertion_margin_m``, so every drawn vehicle is in the
-network at t = 0 exactly as drawn (tests check it).
+Insertion safety: SUMO's insertion check for a CACC follower behind a leader needs a net gap (after
+minGap) of roughly ``v_f * tau + max(0, v_f^2 - v_l^2) / (2 b)`` (b = the follower's decel), but in steps:
+probed with libsumo 1.28, 16/16 m/s needs 16.0 m and 18/12 m/s 47.7 m (formula: 16.0, 48.0), while
+19/18 m/s needs 28.5 m (formula: 25.2) and 13.7/13.1 m/s 19.7 m (16.4): CACC's insertion speed is a
+fixed-point iteration with discrete outcomes. Evaluating the formula at ``v_f + insertion_speed_margin_mps``
+(1 m/s) covered all 300 random pairs we probed (10..20 m/s), plus ``insertion_margin_m``; a SUMO test checks
+that every drawn vehicle is in the network at t = 0 exactly as drawn.
 """
 
 from __future__ import annotations
@@ -41,10 +43,14 @@ class VehicleSpec:
     depart_lane: int = 0
 
 
-def insertion_gap_m(v_follower_mps: np.ndarray, v_leader_mps: np.ndarray, vehicle: VehicleConfig) -> np.ndarray:
-    """Net gap (after minGap) SUMO's insertion check needs between a follower and its leader."""
-    closing = np.maximum(0.0, v_follower_mps**2 - v_leader_mps**2) / (2.0 * vehicle.decel_mps2)
-    return v_follower_mps * vehicle.headway_s + closing
+def insertion_gap_m(
+    v_follower_mps: np.ndarray, v_leader_mps: np.ndarray, vehicle: VehicleConfig, speed_margin_mps: float = 0.0
+) -> np.ndarray:
+    """Net gap (after minGap) for a follower at ``v_follower_mps + speed_margin_mps`` behind its leader:
+    headway plus the difference of braking distances at the comfortable decel."""
+    v_f = v_follower_mps + speed_margin_mps
+    closing = np.maximum(0.0, v_f**2 - v_leader_mps**2) / (2.0 * vehicle.decel_mps2)
+    return v_f * vehicle.headway_s + closing
 
 
 def draw_road_platoon(
@@ -69,7 +75,7 @@ def draw_road_platoon(
             vehicle.length_m
             + vehicle.min_gap_m
             + traffic.insertion_margin_m
-            + insertion_gap_m(speeds[:-1], speeds[1:], vehicle)
+            + insertion_gap_m(speeds[:-1], speeds[1:], vehicle, traffic.insertion_speed_margin_mps)
         )
         slack = usable_m - spacing.sum()
         if slack < 0:

@@ -30,7 +30,8 @@ def test_ramp_start_is_la_away_from_acceleration_lane_start():
 
 
 @pytest.mark.parametrize(
-    ("field", "value"), [("adjusting_length_m", 5.0), ("main_lanes", 0), ("lane_width_m", 10.0), ("ramp_angle_deg", 0.0)]
+    ("field", "value"),
+    [("adjusting_length_m", 5.0), ("main_lanes", 0), ("lane_width_m", 10.0), ("ramp_angle_deg", 0.0)],
 )
 def test_bad_geometry_names_field(field, value):
     with pytest.raises(ConfigError, match=f"geometry.{field}"):
@@ -120,7 +121,9 @@ def test_road_labels(default_frame):
     assert labels[f"{MERGE_ZONE}_0"] == "MERGING"
     assert labels[f"{MERGE_ZONE}_1"] == "MAIN"
     assert labels[f"{MAIN_ADJUST}_0"] == "MAIN"
-    internal_from_ramp = [lid for lid, info in default_frame.lanes.items() if lid.startswith(":P") and info.road == "MERGING"]
+    internal_from_ramp = [
+        lid for lid, info in default_frame.lanes.items() if lid.startswith(":P") and info.road == "MERGING"
+    ]
     assert len(internal_from_ramp) == 1
 
 

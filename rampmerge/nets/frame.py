@@ -38,6 +38,7 @@ class LaneInfo:
     edge_id: str
     index: int
     length_m: float
+    speed_limit_mps: float
     start_xy: tuple[float, float]
     """Paper (x, y) of the lane's first shape point."""
     end_xy: tuple[float, float]
@@ -87,7 +88,7 @@ def load_frame(net_path: str | Path) -> NetFrame:
         root = etree.parse(str(path), parser).getroot()
     except etree.XMLSyntaxError as exc:
         raise ConfigError("net_file", str(path), f"a well-formed SUMO network ({exc})") from None
-    raw: dict[str, tuple[str, int, float, list[tuple[float, float]]]] = {}
+    raw: dict[str, tuple[str, int, float, float, list[tuple[float, float]]]] = {}
     via_from: dict[str, str] = {}
     for edge in root.iter("edge"):
         edge_id = edge.get("id")
@@ -96,6 +97,7 @@ def load_frame(net_path: str | Path) -> NetFrame:
                 edge_id,
                 int(lane.get("index")),
                 float(lane.get("length")),
+                float(lane.get("speed")),
                 _parse_shape(lane.get("shape")),
             )
     for conn in root.iter("connection"):
@@ -106,9 +108,9 @@ def load_frame(net_path: str | Path) -> NetFrame:
     if missing:
         raise ConfigError("net_file", str(path), "a rampmerge network with edges " + ", ".join(REQUIRED_EDGES))
     ramp_lanes = tuple(sorted(lid for lid, v in raw.items() if v[0] == RAMP))
-    ramp_end_x = max(raw[lid][3][-1][0] for lid in ramp_lanes)
+    ramp_end_x = max(raw[lid][4][-1][0] for lid in ramp_lanes)
     lanes: dict[str, LaneInfo] = {}
-    for lane_id, (edge_id, index, length, shape) in raw.items():
+    for lane_id, (edge_id, index, length, speed, shape) in raw.items():
         on_ramp = edge_id == RAMP
         from_edge = via_from.get(lane_id, edge_id)
         if on_ramp:
@@ -118,7 +120,7 @@ def load_frame(net_path: str | Path) -> NetFrame:
             projected_start = shape[0][0]
             on_accel_lane = (edge_id == MERGE_ZONE and index == 0) or from_edge == RAMP
             road = "MERGING" if on_accel_lane else "MAIN"
-        lanes[lane_id] = LaneInfo(lane_id, edge_id, index, length, shape[0], shape[-1], projected_start, road)
+        lanes[lane_id] = LaneInfo(lane_id, edge_id, index, length, speed, shape[0], shape[-1], projected_start, road)
     accel = f"{MERGE_ZONE}_0"
     main_in_zone = tuple(sorted(lid for lid, info in lanes.items() if info.edge_id == MERGE_ZONE and info.index > 0))
     return NetFrame(lanes, accel, main_in_zone, lanes[accel].end_xy[0], ramp_lanes)

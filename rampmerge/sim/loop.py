@@ -87,17 +87,28 @@ def run_episode(
     net_path: Path,
     beliefs: BeliefProvider | None = None,
     on_step: Callable[[SumoSession, float], None] | None = None,
+    specs: list[VehicleSpec] | None = None,
 ) -> EpisodeResult:
     """Run one episode through the belief seam and return its records.
 
-    ``beliefs`` defaults to perfect beliefs. ``on_step(session, time_s)`` is called after each step's
+    ``beliefs`` defaults to perfect beliefs. ``specs`` replaces the seeded traffic draw with a scripted
+    set of vehicles. ``on_step(session, time_s)`` is called after each step's
     actuation (for tests and instrumentation; it must not command vehicles).
     """
     frame = load_frame(net_path)
-    specs = draw_traffic(config, seeds, frame)
+    if specs is None:
+        specs = draw_traffic(config, seeds, frame)
     vehicle = config.vehicle
     dt = config.sim.step_length_s
     n_steps = round(config.sim.duration_s / dt)
+    speed_factor = vehicle.desired_speed_mps / config.geometry.speed_limit_mps
+    # SUMO's getAllowedSpeed: lane limit x speedFactor, capped by the type's maxSpeed (no libsumo call needed)
+    allowed_mps = {
+        lane_id: min(info.speed_limit_mps * speed_factor, vehicle.max_speed_mps)
+        for lane_id, info in frame.lanes.items()
+    }
+    emergency_dv = vehicle.emergency_decel_mps2 * dt
+    accel_dv = vehicle.accel_mps2 * dt
     provider = beliefs if beliefs is not None else PerfectBeliefs(vehicle.length_m)
     origin_of = {s.vehicle_id: s.origin for s in specs}
     result = EpisodeResult(specs)
@@ -127,13 +138,18 @@ def run_episode(
                 if request is None:
                     mode, leader_id, gap = "free", "", nan
                     v_next = free_flow_speed_mps(
-                        s.speed_mps, vehicle.accel_mps2, dt, session.allowed_speed(vid), vehicle.max_speed_mps
+                        s.speed_mps, vehicle.accel_mps2, dt, allowed_mps[s.lane_id], vehicle.max_speed_mps
                     )
                 else:
                     mode, leader_id, gap = "cacc", request.leader_id, request.gap_m
                     v_next = session.follow_speed(
                         vid, s.speed_mps, request.gap_m, request.leader_speed_mps, vehicle.decel_mps2, request.leader_id
                     )
+                # the limits SUMO's finalizeSpeed applies natively (and no longer enforces once the safety net is
+                # off): emergency deceleration, a_max, and the lane's allowed speed
+                v_next = min(
+                    max(v_next, s.speed_mps - emergency_dv, 0.0), s.speed_mps + accel_dv, allowed_mps[s.lane_id]
+                )
                 session.set_speed(vid, v_next)
                 result.commanded_vehicle_steps += 1
                 if last_mode.get(vid, mode) != mode:

@@ -22,6 +22,7 @@ def summary_of(config: ExperimentConfig, seed: int, result: EpisodeResult, traj:
         config_hash=config.digest(),
         n_collisions=len(result.collisions),
         decel_mps2=config.vehicle.decel_mps2,
+        length_m=config.vehicle.length_m,
         x_p_m=config.geometry.x_p_m,
         step_s=config.sim.step_length_s,
         commanded_vehicle_steps=result.commanded_vehicle_steps,

@@ -134,10 +134,10 @@ class SumoSession:
             spec.vehicle_id,
             f"route_{spec.origin}",
             typeID=VTYPE_ID,
-            depart=repr(spec.depart_s),
+            depart=repr(float(spec.depart_s)),
             departLane=str(spec.depart_lane),
-            departPos=repr(spec.depart_pos_m),
-            departSpeed=repr(spec.depart_speed_mps),
+            departPos=repr(float(spec.depart_pos_m)),
+            departSpeed=repr(float(spec.depart_speed_mps)),
         )
 
     # -- stepping ----------------------------------------------------------------------------------------

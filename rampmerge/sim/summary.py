@@ -24,6 +24,7 @@ SUMMARY_COLUMNS = (
     "emergency_brakes",
     "mean_speed_mps",
     "min_time_gap_s",
+    "min_ttc_s",
     "objective_sum_accel_sq",
     "objective_sum_abs_jerk",
     "objective_sum_abs_yaw_rate",
@@ -60,12 +61,36 @@ def objective_terms(traj: pd.DataFrame, x_p_m: float, step_s: float) -> dict[str
     return terms
 
 
-def min_time_gap_s(traj: pd.DataFrame) -> float:
-    """Smallest believed-leader time gap (gap / own speed) over all CACC steps with speed > 1 m/s."""
-    following = traj[(traj["control_mode"] == "cacc") & (traj["speed_mps"] > 1.0)]
-    if following.empty:
+def same_lane_gaps(traj: pd.DataFrame, length_m: float) -> pd.DataFrame:
+    """Per vehicle-step: the true bumper-to-bumper gap (m) to the next vehicle ahead on the same lane, and
+    that leader's speed. Ground truth, unlike the believed ``gap_m`` column (which may point to a virtual
+    leader on the other road); rows without a same-lane leader are dropped."""
+    ordered = traj.sort_values(["time_s", "lane_id", "projected_m"], kind="stable")
+    grouped = ordered.groupby(["time_s", "lane_id"], sort=False)
+    ahead_pos = grouped["projected_m"].shift(-1)
+    ahead_speed = grouped["speed_mps"].shift(-1)
+    out = pd.DataFrame(
+        {
+            "speed_mps": ordered["speed_mps"],
+            "true_gap_m": ahead_pos - length_m - ordered["projected_m"],
+            "leader_speed_mps": ahead_speed,
+        }
+    )
+    return out.dropna()
+
+
+def min_time_gap_s(gaps: pd.DataFrame) -> float:
+    """Smallest true time gap (gap / own speed) to a same-lane leader, over steps with speed > 1 m/s."""
+    moving = gaps[gaps["speed_mps"] > 1.0]
+    return float((moving["true_gap_m"] / moving["speed_mps"]).min()) if len(moving) else float("nan")
+
+
+def min_time_to_collision_s(gaps: pd.DataFrame) -> float:
+    """Smallest time-to-collision gap / (v - v_leader) over steps closing in on a same-lane leader."""
+    closing = gaps[gaps["speed_mps"] > gaps["leader_speed_mps"] + 1e-9]
+    if closing.empty:
         return float("nan")
-    return float((following["gap_m"] / following["speed_mps"]).min())
+    return float((closing["true_gap_m"].clip(lower=0.0) / (closing["speed_mps"] - closing["leader_speed_mps"])).min())
 
 
 def summarize(
@@ -75,6 +100,7 @@ def summarize(
     config_hash: str,
     n_collisions: int,
     decel_mps2: float,
+    length_m: float,
     x_p_m: float,
     step_s: float,
     commanded_vehicle_steps: int,
@@ -95,8 +121,10 @@ def summarize(
         "collisions": int(n_collisions),
         "emergency_brakes": len(emergency_brake_onsets(window, decel_mps2)),
         "mean_speed_mps": float(window["speed_mps"].mean()) if len(window) else float("nan"),
-        "min_time_gap_s": min_time_gap_s(window),
     }
+    gaps = same_lane_gaps(window, length_m)
+    row["min_time_gap_s"] = min_time_gap_s(gaps)
+    row["min_ttc_s"] = min_time_to_collision_s(gaps)
     row.update(objective_terms(window, x_p_m, step_s))
     # SUMO reports mg/s per step; integrate over the step and convert to grams.
     row["fuel_g"] = float(window["fuel_mg_per_s"].sum() * step_s / 1000.0)
