@@ -34,7 +34,7 @@ def test_ramp_start_is_la_away_from_acceleration_lane_start():
     [("adjusting_length_m", 5.0), ("main_lanes", 0), ("lane_width_m", 10.0), ("ramp_angle_deg", 0.0)],
 )
 def test_bad_geometry_names_field(field, value):
-    with pytest.raises(ConfigError, match=f"geometry.{field}"):
+    with pytest.raises(ConfigError, match=rf"geometry\.{field}"):
         RampGeometry(**{field: value})
 
 
@@ -84,7 +84,7 @@ def test_committed_default_net_matches_a_fresh_build(tmp_path):
 
 def test_netconvert_failure_is_reported_with_stderr(tmp_path, monkeypatch):
     monkeypatch.setattr(build, "NETCONVERT_OPTIONS", ("--no-such-option", "1"))
-    with pytest.raises(SumoError, match="netconvert failed.*no-such-option"):
+    with pytest.raises(SumoError, match=r"netconvert failed.*no-such-option"):
         build_net(RampGeometry(), tmp_path, stem="broken")
     assert not list(tmp_path.glob("*.net.xml")), "a failed build must leave no net file"
 

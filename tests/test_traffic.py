@@ -64,7 +64,7 @@ def test_impossible_density_is_a_config_error():
     from rampmerge.errors import ConfigError
 
     traffic = TrafficConfig(initial_speed_min_mps=24.0, initial_speed_max_mps=25.0)
-    with pytest.raises(ConfigError, match="traffic.density_max_veh_per_km"):
+    with pytest.raises(ConfigError, match=r"traffic\.density_max_veh_per_km"):
         draw_road_platoon(np.random.default_rng(0), 12, 0.0, 200.0, traffic, VEH)
 
 
