@@ -1,0 +1,107 @@
+"""Benchmark: the traffic loop with perfect beliefs versus the bare ``sumo`` binary on the same scenarios.
+
+20 episodes of 40 s at the paper's densities. Ours: ``run_episode`` in this process after imports (every
+vehicle commanded every step, trajectories kept in memory, no CSV writing). Baseline: the same vehicles
+from a route file, each episode a whole ``sumo`` process (start-up included, no Python). Prints both
+totals and the ratio; median of 3 repeats. Run: ``make bench`` (or ``python experiments/bench/bench_loop.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from rampmerge.config import ExperimentConfig, SimConfig
+from rampmerge.nets.frame import load_frame
+from rampmerge.seeding import split_seed
+from rampmerge.sim.loop import draw_traffic, resolve_net, run_episode
+from rampmerge.sim.routes import routes_xml
+from rampmerge.sumo_tools import sumo_binary
+
+
+def time_loop(config: ExperimentConfig, seeds: list[int], net: Path) -> float:
+    t0 = time.perf_counter()
+    for seed in seeds:
+        run_episode(config, split_seed(seed), net)
+    return time.perf_counter() - t0
+
+
+def time_native_libsumo(config: ExperimentConfig, seeds: list[int], net: Path) -> float:
+    """The same vehicles in-process with SUMO deciding everything (no commands): the loop's own overhead."""
+    from rampmerge.sim.session import SumoSession
+
+    frame = load_frame(net)
+    n_steps = round(config.sim.duration_s / config.sim.step_length_s) + 1
+    t0 = time.perf_counter()
+    for seed in seeds:
+        run_seeds = split_seed(seed)
+        with SumoSession(config, net, frame, run_seeds.sumo_seed) as session:
+            for spec in draw_traffic(config, run_seeds, frame):
+                session.add_vehicle(spec)
+            for _ in range(n_steps):
+                session.step()
+    return time.perf_counter() - t0
+
+
+def time_bare_sumo(config: ExperimentConfig, seeds: list[int], net: Path, folder: Path) -> float:
+    frame = load_frame(net)
+    argvs = []
+    for seed in seeds:
+        run_seeds = split_seed(seed)
+        route_file = folder / f"s{seed}.rou.xml"
+        routes_xml(draw_traffic(config, run_seeds, frame), config.vehicle, config.geometry).write(str(route_file))
+        argvs.append(
+            [
+                str(sumo_binary("sumo")),
+                "--net-file", str(net),
+                "--route-files", str(route_file),
+                "--step-length", repr(config.sim.step_length_s),
+                "--seed", str(run_seeds.sumo_seed),
+                "--lateral-resolution", repr(config.sim.lateral_resolution_m),
+                "--collision.action", config.sim.collision_action,
+                "--begin", "0",
+                "--end", repr(config.sim.duration_s + config.sim.step_length_s),
+                "--no-step-log", "true",
+                "--no-warnings", "true",
+                "--duration-log.disable", "true",
+            ]
+        )  # fmt: skip
+    t0 = time.perf_counter()
+    for argv in argvs:
+        subprocess.run(argv, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--quick", action="store_true", help="4 episodes, 1 repeat (smoke run)")
+    args = parser.parse_args()
+    episodes, repeats = (4, 1) if args.quick else (args.episodes, args.repeats)
+    config = ExperimentConfig(sim=SimConfig(duration_s=40.0))
+    net = resolve_net(config)
+    seeds = list(range(1000, 1000 + episodes))
+    ours, bare, native = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            bare.append(time_bare_sumo(config, seeds, net, Path(tmp)))
+            native.append(time_native_libsumo(config, seeds, net))
+            ours.append(time_loop(config, seeds, net))
+    o, b, n = statistics.median(ours), statistics.median(bare), statistics.median(native)
+    print(f"loop benchmark: {episodes} episodes x {config.sim.duration_s:.0f} s, median of {repeats}")
+    print(f"  bare sumo (whole processes): {b:8.3f} s   repeats {[round(x, 3) for x in bare]}")
+    print(f"  native libsumo in-process  : {n:8.3f} s   repeats {[round(x, 3) for x in native]}")
+    print(f"  rampmerge loop (perfect)   : {o:8.3f} s   repeats {[round(x, 3) for x in ours]}")
+    print(f"  ratio loop / bare sumo     : {o / b:8.2f}x   (target <= 3x)")
+    print(f"  ratio loop / native libsumo: {o / n:8.2f}x   (the Python loop's own cost)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

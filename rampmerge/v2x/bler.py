@@ -1,0 +1,91 @@
+"""BLER-vs-SINR tables for the transport block and their interpolation.
+
+Defaults are the 190-byte link-level curves of 3GPP R1-160284 (as used by the Mode 4 analytical models).
+Interpolation is linear in log10(BLER) between points; below the table BLER is 1, above it 0.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rampmerge.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class BlerTable:
+    """Monotone BLER curve: ``bler[i]`` at ``sinr_db[i]``."""
+
+    name: str
+    sinr_db: tuple[float, ...]
+    bler: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        where = f"bler_table {self.name}"
+        if len(self.sinr_db) != len(self.bler) or len(self.sinr_db) < 2:
+            raise ConfigError(where, len(self.sinr_db), "at least two (sinr_db, bler) rows")
+        if any(b <= a for a, b in zip(self.sinr_db, self.sinr_db[1:], strict=False)):
+            raise ConfigError(where + " sinr_db", self.sinr_db, "strictly increasing values")
+        if any(not (0.0 < b <= 1.0) for b in self.bler):
+            raise ConfigError(where + " bler", self.bler, "values in (0, 1]")
+        if any(b > a for a, b in zip(self.bler, self.bler[1:], strict=False)):
+            raise ConfigError(where + " bler", self.bler, "non-increasing values")
+
+    def at(self, sinr_db: np.ndarray | float) -> np.ndarray:
+        """BLER at ``sinr_db`` (any shape)."""
+        x = np.asarray(self.sinr_db)
+        log_b = np.log10(np.asarray(self.bler))
+        s = np.asarray(sinr_db, dtype=np.float64)
+        out = np.power(10.0, np.interp(s, x, log_b))
+        out = np.where(s < x[0], 1.0, out)
+        return np.where(s > x[-1], 0.0, out)
+
+
+R05_12RB = BlerTable(
+    "r05-12rb",
+    (-2.0, 0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0),
+    (1.0, 0.9, 0.7, 0.3, 0.09, 0.02, 0.002, 0.001),
+)
+R07_10RB = BlerTable(
+    "r07-10rb",
+    (0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0),
+    (1.0, 0.9, 0.7, 0.4, 0.13, 0.045, 0.017, 0.007, 0.001),
+)
+BUILTIN_TABLES: dict[str, BlerTable] = {t.name: t for t in (R05_12RB, R07_10RB)}
+_AUTO_BY_PSSCH_RBS = {12: R05_12RB, 10: R07_10RB}
+
+
+def load_bler_csv(path: str | Path) -> BlerTable:
+    """Read a CSV with header ``sinr_db,bler``."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError("bler_table", str(path), "an existing CSV file with columns sinr_db,bler")
+    with p.open(newline="") as fh:
+        reader = csv.DictReader(fh)
+        if reader.fieldnames is None or {"sinr_db", "bler"} - set(reader.fieldnames):
+            raise ConfigError("bler_table", str(path), "a CSV whose header has columns sinr_db,bler")
+        try:
+            rows = [(float(r["sinr_db"]), float(r["bler"])) for r in reader]
+        except (TypeError, ValueError) as exc:
+            raise ConfigError("bler_table", str(path), f"numeric sinr_db,bler rows ({exc})") from None
+    rows.sort()
+    return BlerTable(p.name, tuple(r[0] for r in rows), tuple(r[1] for r in rows))
+
+
+def resolve_bler_table(spec: str, pssch_rbs: int) -> BlerTable:
+    """Turn a config value (`auto`, a builtin name or a CSV path) into a table."""
+    if spec == "auto":
+        table = _AUTO_BY_PSSCH_RBS.get(pssch_rbs)
+        if table is None:
+            raise ConfigError(
+                "reception.bler_table",
+                spec,
+                f"a table name or CSV path ('auto' needs 10 or 12 PSSCH RBs, got {pssch_rbs})",
+            )
+        return table
+    if spec in BUILTIN_TABLES:
+        return BUILTIN_TABLES[spec]
+    return load_bler_csv(spec)

@@ -1,0 +1,192 @@
+"""Frozen configuration of the C-V2X Mode 4 sidelink layer.
+
+Every field carries its unit in the name or docstring and the paper's value as default where the paper gives one
+(Table "Simulation Parameters of V2X"). Range checks raise :class:`rampmerge.errors.ConfigError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from rampmerge.config_io import require
+
+Scheme = Literal["standard", "enhanced", "enhanced-resource", "random"]
+SCHEMES: tuple[str, ...] = ("standard", "enhanced", "enhanced-resource", "random")
+
+# Resource reservation intervals Rel-14 allows (TS 36.331 SL-RestrictResourceReservationPeriod: 20, 50, k*100 ms).
+ALLOWED_RRI_MS: tuple[int, ...] = (20, 50, *tuple(range(100, 1001, 100)))
+
+SENSING_WINDOW_MS = 1000
+"""Sensing window length (TS 36.213 14.1.1.6: subframes n-1000 .. n-1)."""
+
+
+@dataclass(frozen=True)
+class MacConfig:
+    """SB-SPS / ESB-SPS medium access parameters."""
+
+    scheme: Scheme = "standard"
+    """Resource selection strategy: standard SB-SPS, the paper's ESB-SPS in its subframe reading (`enhanced`) or its
+    resource reading (`enhanced-resource`), or `random` (no sensing; uniform in the selection window)."""
+    rri_ms: int = 20
+    """Resource reservation interval = packet generation period [ms]. Paper: 20 ms."""
+    subchannels: int = 3
+    """Subchannels per subframe (SC). Paper: 3."""
+    t1_ms: int = 4
+    """Start of the selection window after the trigger [ms]. Paper: 4 (standard: 1 <= T1 <= 4)."""
+    t2_ms: int = 20
+    """End of the selection window after the trigger [ms]. Paper: 20 (standard: 20 <= T2 <= 100); must not exceed
+    rri_ms so that a packet is sent before the next one is generated."""
+    keep_prob: float = 0.0
+    """Probability of keeping the resource when the reselection counter expires (probResourceKeep). Paper: 0.0."""
+    rsrp_threshold_dbm: float = -110.0
+    """Initial PSSCH-RSRP exclusion threshold per resource element [dBm]."""
+    threshold_step_db: float = 3.0
+    """Threshold increase while too few candidates remain [dB]."""
+    min_candidate_fraction: float = 0.2
+    """Share of M_total that must survive exclusion and that forms S_B (standard: 0.2)."""
+
+    def __post_init__(self) -> None:
+        require(self.scheme in SCHEMES, "mac.scheme", self.scheme, "one of " + ", ".join(SCHEMES))
+        require(self.rri_ms in ALLOWED_RRI_MS, "mac.rri_ms", self.rri_ms, "20, 50 or a multiple of 100 up to 1000")
+        require(1 <= self.subchannels <= 20, "mac.subchannels", self.subchannels, "an integer in [1, 20]")
+        require(1 <= self.t1_ms <= 4, "mac.t1_ms", self.t1_ms, "an integer in [1, 4]")
+        require(
+            20 <= self.t2_ms <= min(100, self.rri_ms),
+            "mac.t2_ms",
+            self.t2_ms,
+            f"an integer in [20, min(100, rri_ms={self.rri_ms})]",
+        )
+        require(0.0 <= self.keep_prob <= 0.8, "mac.keep_prob", self.keep_prob, "a probability in [0, 0.8]")
+        require(self.threshold_step_db > 0, "mac.threshold_step_db", self.threshold_step_db, "a positive number")
+        require(
+            0.0 < self.min_candidate_fraction <= 1.0,
+            "mac.min_candidate_fraction",
+            self.min_candidate_fraction,
+            "a number in (0, 1]",
+        )
+
+
+@dataclass(frozen=True)
+class ChannelConfig:
+    """WINNER+ B1 path loss, shadowing and noise."""
+
+    carrier_ghz: float = 5.9
+    """Carrier frequency [GHz]."""
+    tx_power_dbm: float = 23.0
+    """Transmit power [dBm]. Paper: 23 dBm."""
+    antenna_height_m: float = 1.5
+    """Antenna height of every vehicle [m]."""
+    environment_height_m: float = 1.0
+    """Effective environment height h_E [m]; effective antenna height is h - h_E (WINNER+ convention 1.0 m; the
+    analytical Mode 4 model of Gonzalez-Martin et al. uses 0)."""
+    shadowing_sigma_db: float = 3.0
+    """Log-normal shadowing standard deviation [dB]; 0 disables shadowing."""
+    shadowing_decorrelation_m: float = 25.0
+    """Distance over which a link's shadowing decorrelates [m] (knot spacing of the correlated process)."""
+    noise_psd_dbm_per_hz: float = -174.0
+    """Thermal noise power spectral density [dBm/Hz]."""
+    noise_figure_db: float = 9.0
+    """Receiver noise figure [dB]."""
+    min_distance_m: float = 3.0
+    """Distances are clamped to at least this [m] (path-loss model validity)."""
+    wrap_x_m: float | None = None
+    """If set, x distances wrap around a ring road of this length [m] (removes edge effects on a highway)."""
+
+    def __post_init__(self) -> None:
+        require(0.5 <= self.carrier_ghz <= 100.0, "channel.carrier_ghz", self.carrier_ghz, "a number in [0.5, 100]")
+        require(-30 <= self.tx_power_dbm <= 46, "channel.tx_power_dbm", self.tx_power_dbm, "a number in [-30, 46]")
+        require(
+            0 <= self.environment_height_m < self.antenna_height_m <= 50,
+            "channel.environment_height_m",
+            self.environment_height_m,
+            f"0 <= environment_height_m < antenna_height_m ({self.antenna_height_m}) <= 50",
+        )
+        require(0 <= self.shadowing_sigma_db <= 20, "channel.shadowing_sigma_db", self.shadowing_sigma_db, "in [0, 20]")
+        require(
+            self.shadowing_decorrelation_m > 0,
+            "channel.shadowing_decorrelation_m",
+            self.shadowing_decorrelation_m,
+            "a positive number",
+        )
+        require(0 <= self.noise_figure_db <= 30, "channel.noise_figure_db", self.noise_figure_db, "in [0, 30]")
+        require(0 < self.min_distance_m <= 100, "channel.min_distance_m", self.min_distance_m, "in (0, 100]")
+        require(
+            self.wrap_x_m is None or self.wrap_x_m > 0, "channel.wrap_x_m", self.wrap_x_m, "a positive length or none"
+        )
+
+
+@dataclass(frozen=True)
+class ReceptionConfig:
+    """Decoding, sensing measurement and application delivery."""
+
+    rbs_per_subchannel: int = 14
+    """Resource blocks per subchannel [RB], SCI included (adjacent scheme). 14 = 2 SCI + 12 PSSCH RBs, which with
+    190-byte packets is the rate ~0.5 MCS of the default BLER table."""
+    sci_rbs: int = 2
+    """Resource blocks of the SCI (PSCCH) inside the subchannel [RB]."""
+    bler_table: str = "auto"
+    """BLER-vs-SINR table: `auto` (by PSSCH RBs: 12 -> r05-12rb, 10 -> r07-10rb), `r05-12rb`, `r07-10rb`, or a path
+    to a CSV with columns sinr_db,bler."""
+    power_floor_dbm: float = -90.5
+    """Received packet power below which neither SCI nor TB is decoded [dBm]."""
+    sci_decoding: Literal["sinr", "tb"] = "sinr"
+    """When an SCI counts as decoded for sensing: `sinr` (its own rule: SINR >= sci_sinr_threshold_db, above the power
+    floor, not half-duplex) or `tb` (only when its transport block is decoded)."""
+    sci_sinr_threshold_db: float = 0.0
+    """SINR needed to decode an SCI under the `sinr` rule [dB] (the SCI is far more robustly coded than the TB)."""
+    app_lag_ms: int = 4
+    """MAC-to-application delay added to every delivery [ms]. Paper (ns-3): 4 ms."""
+    content_sampled_at: Literal["generation", "transmission"] = "generation"
+    """`generation`: content and timestamp are taken when the packet is generated, so the wait for the reserved
+    subframe counts in its age. `transmission`: both are taken at the transmission subframe (the authors' ns-3)."""
+
+    def __post_init__(self) -> None:
+        require(
+            3 <= self.rbs_per_subchannel <= 100,
+            "reception.rbs_per_subchannel",
+            self.rbs_per_subchannel,
+            "an integer in [3, 100]",
+        )
+        require(
+            1 <= self.sci_rbs < self.rbs_per_subchannel,
+            "reception.sci_rbs",
+            self.sci_rbs,
+            f"an integer in [1, rbs_per_subchannel={self.rbs_per_subchannel})",
+        )
+        require(
+            -150 <= self.power_floor_dbm <= 0, "reception.power_floor_dbm", self.power_floor_dbm, "in [-150, 0] dBm"
+        )
+        require(self.sci_decoding in ("sinr", "tb"), "reception.sci_decoding", self.sci_decoding, "'sinr' or 'tb'")
+        require(0 <= self.app_lag_ms <= 100, "reception.app_lag_ms", self.app_lag_ms, "an integer in [0, 100]")
+        require(
+            self.content_sampled_at in ("generation", "transmission"),
+            "reception.content_sampled_at",
+            self.content_sampled_at,
+            "'generation' or 'transmission'",
+        )
+        require(bool(self.bler_table), "reception.bler_table", self.bler_table, "a table name or CSV path")
+
+    @property
+    def pssch_rbs(self) -> int:
+        """Resource blocks carrying the transport block."""
+        return self.rbs_per_subchannel - self.sci_rbs
+
+
+@dataclass(frozen=True)
+class SidelinkConfig:
+    """The whole sidelink layer: MAC, channel and reception."""
+
+    mac: MacConfig = field(default_factory=MacConfig)
+    channel: ChannelConfig = field(default_factory=ChannelConfig)
+    reception: ReceptionConfig = field(default_factory=ReceptionConfig)
+    max_block_ms: int = 100
+    """Longest block of subframes processed at once [ms]; bounds memory only, results do not depend on it."""
+
+    def __post_init__(self) -> None:
+        require(
+            self.mac.t1_ms <= self.max_block_ms <= 1000,
+            "max_block_ms",
+            self.max_block_ms,
+            f"an integer in [t1_ms={self.mac.t1_ms}, 1000]",
+        )

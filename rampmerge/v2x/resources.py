@@ -1,0 +1,37 @@
+"""Subframe / subchannel indexing.
+
+Time is an absolute subframe index (1 subframe = 1 ms). SFN (frame, subframe) numbers are derived only for display
+or an SCI encoder: reservation arithmetic modulo 10240 would be wrong because 10240 is not a multiple of every RRI.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rampmerge.v2x.config import MacConfig
+
+SFN_FRAMES = 1024
+SUBFRAMES_PER_FRAME = 10
+
+
+def sfn(subframe: int | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(frame number in [0, 1023], subframe number in [0, 9]) of absolute subframe indices."""
+    s = np.asarray(subframe, dtype=np.int64)
+    return (s // SUBFRAMES_PER_FRAME) % SFN_FRAMES, s % SUBFRAMES_PER_FRAME
+
+
+def reselection_counter_range(rri_ms: int) -> tuple[int, int]:
+    """Inclusive range of SL_RESOURCE_RESELECTION_COUNTER (TS 36.321 5.14.1.1)."""
+    if rri_ms >= 100:
+        return 5, 15
+    if rri_ms >= 50:
+        return 10, 30
+    return 25, 75
+
+
+def selection_window(trigger_subframe: int, cfg: MacConfig) -> tuple[np.ndarray, np.ndarray]:
+    """All candidate resources R(x, y) in [n + T1, n + T2]: arrays (subframe y, subchannel x), subframe-major."""
+    subframes = np.arange(trigger_subframe + cfg.t1_ms, trigger_subframe + cfg.t2_ms + 1, dtype=np.int64)
+    y = np.repeat(subframes, cfg.subchannels)
+    x = np.tile(np.arange(cfg.subchannels, dtype=np.int64), subframes.size)
+    return y, x

@@ -1,0 +1,199 @@
+"""Scripted kinematic mobility of the paper's merge scenario, for the AOR/PEOR experiment.
+
+Paper frame: x along the main road, O (end of the acceleration lane) at x = 0, P at x = -L_m, the adjusting area is
+x in [-L_m - L_a, -L_m]. Main lane centre y = 0. The merge road crosses the adjusting area as a straight ramp at
+``ramp_angle_deg`` and reaches y = -lane_width at P. Scenario vehicles arrive as a spatial Poisson process
+(density U(rho_min, rho_max) per road and seed), keep a constant speed U(v - dv, v + dv), transmit from
+``lead_in_m`` before the area until they leave it at P, and are observed (as observers and targets) inside it.
+Interference vehicles move by a random-direction model in a box around the area, reflecting at its edges.
+Positions are frozen during the MAC warm-up ("vehicles communicate for a certain duration before the movement").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rampmerge.config_io import require
+from rampmerge.v2x.beliefs import VehicleStates
+
+
+@dataclass(frozen=True)
+class MergeScenarioConfig:
+    adjusting_length_m: float = 200.0
+    """L_a [m]. Paper: 200."""
+    merging_length_m: float = 175.0
+    """L_m [m]. Paper: 175."""
+    lane_width_m: float = 3.75
+    """R_w [m]. Paper: 3.75."""
+    ramp_angle_deg: float = 10.0
+    """Angle of the merge road to the main road inside the adjusting area [deg] (not in the paper)."""
+    density_min_veh_per_km: float = 28.0
+    density_max_veh_per_km: float = 35.0
+    speed_mean_mps: float = 15.0
+    speed_spread_mps: float = 3.0
+    lead_in_m: float = 50.0
+    """Vehicles already transmit this far before entering the adjusting area [m]."""
+    interferers: int = 0
+    interferer_speed_min_mps: float = 10.0
+    interferer_speed_max_mps: float = 20.0
+    interferer_turn_mean_s: float = 5.0
+    """Mean time between direction changes of an interferer [s]."""
+    box_margin_m: float = 5.0
+    """Interferer box: the adjusting area's x span and the roads' y span, widened by this [m]."""
+    warmup_s: float = 2.0
+    duration_s: float = 40.0
+    control_period_ms: int = 100
+
+    def __post_init__(self) -> None:
+        require(self.adjusting_length_m > 0, "adjusting_length_m", self.adjusting_length_m, "a positive length")
+        require(0 <= self.ramp_angle_deg < 60, "ramp_angle_deg", self.ramp_angle_deg, "an angle in [0, 60)")
+        require(
+            0 < self.density_min_veh_per_km <= self.density_max_veh_per_km <= 200,
+            "density_min_veh_per_km",
+            self.density_min_veh_per_km,
+            "0 < min <= max <= 200 veh/km",
+        )
+        require(
+            0 < self.speed_spread_mps < self.speed_mean_mps,
+            "speed_spread_mps",
+            self.speed_spread_mps,
+            "in (0, speed_mean_mps)",
+        )
+        require(0 <= self.interferers <= 500, "interferers", self.interferers, "an integer in [0, 500]")
+        require(0 <= self.warmup_s <= 60, "warmup_s", self.warmup_s, "seconds in [0, 60]")
+        require(0 < self.duration_s <= 3600, "duration_s", self.duration_s, "seconds in (0, 3600]")
+
+    @property
+    def area_start_x_m(self) -> float:
+        return -self.merging_length_m - self.adjusting_length_m
+
+
+class MergeScenario:
+    """Scenario vehicles (ids 's<road><k>') and interferers (ids 'i<k>'), positions at any ms."""
+
+    def __init__(self, cfg: MergeScenarioConfig, rng: np.random.Generator) -> None:
+        self.cfg = cfg
+        th = np.deg2rad(cfg.ramp_angle_deg)
+        self._ramp_len = cfg.adjusting_length_m / np.cos(th)
+        self._cos, self._sin = np.cos(th), np.sin(th)
+        total_s = cfg.duration_s
+        road, sigma0, speed = [], [], []
+        v_max = cfg.speed_mean_mps + cfg.speed_spread_mps
+        for r, length in ((0, cfg.adjusting_length_m), (1, self._ramp_len)):
+            rho = rng.uniform(cfg.density_min_veh_per_km, cfg.density_max_veh_per_km) / 1000.0
+            lo = -cfg.lead_in_m - v_max * total_s - 10.0
+            n = rng.poisson(rho * (length - lo))
+            road.append(np.full(n, r))
+            sigma0.append(np.sort(rng.uniform(lo, length, n)))
+            speed.append(rng.uniform(cfg.speed_mean_mps - cfg.speed_spread_mps, v_max, n))
+        self.road = np.concatenate(road)
+        self.sigma0_m = np.concatenate(sigma0)
+        self.speed_mps = np.concatenate(speed)
+        self.length_m = np.where(self.road == 0, cfg.adjusting_length_m, self._ramp_len)
+        self.ids = tuple(f"s{r}_{k}" for k, r in enumerate(self.road))
+        self.n_scenario = len(self.ids)
+        self._init_interferers(rng)
+        self.interferer_ids = tuple(f"i{k}" for k in range(cfg.interferers))
+        self.index = {vid: i for i, vid in enumerate(self.ids + self.interferer_ids)}
+
+    def _init_interferers(self, rng: np.random.Generator) -> None:
+        cfg = self.cfg
+        x0, x1 = cfg.area_start_x_m - cfg.box_margin_m, -cfg.merging_length_m + cfg.box_margin_m
+        y0 = -cfg.lane_width_m - self._ramp_len * self._sin - cfg.box_margin_m
+        y1 = cfg.box_margin_m
+        self.box = (x0, x1, y0, y1)
+        n, total = cfg.interferers, cfg.duration_s + 1.0
+        n_turns = max(1, int(np.ceil(3 * total / cfg.interferer_turn_mean_s)) + 2)
+        gaps = rng.exponential(cfg.interferer_turn_mean_s, (n, n_turns))
+        self._turn_s = np.concatenate([np.zeros((n, 1)), np.cumsum(gaps, axis=1)], axis=1)[:, :-1]
+        ang = rng.uniform(0, 2 * np.pi, (n, n_turns))
+        spd = rng.uniform(cfg.interferer_speed_min_mps, cfg.interferer_speed_max_mps, (n, n_turns))
+        self._vx, self._vy = spd * np.cos(ang), spd * np.sin(ang)
+        # Unfolded (unreflected) start of each leg; reflection is applied when positions are asked for.
+        ux = rng.uniform(x0, x1, n)
+        uy = rng.uniform(y0, y1, n)
+        dur = np.diff(self._turn_s, axis=1)
+        self._ux = np.concatenate([ux[:, None], ux[:, None] + np.cumsum(self._vx[:, :-1] * dur, axis=1)], axis=1)
+        self._uy = np.concatenate([uy[:, None], uy[:, None] + np.cumsum(self._vy[:, :-1] * dur, axis=1)], axis=1)
+
+    def scenario_time_s(self, ms: np.ndarray) -> np.ndarray:
+        return np.maximum(np.asarray(ms, dtype=np.float64) - self.cfg.warmup_s * 1000.0, 0.0) / 1000.0
+
+    def sigma_m(self, ms: np.ndarray) -> np.ndarray:
+        """Road coordinate of every scenario vehicle, shape (len(ms), n_scenario); 0 = entry of the area."""
+        return self.sigma0_m[None, :] + self.speed_mps[None, :] * self.scenario_time_s(ms)[:, None]
+
+    def _road_xy(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x_main = self.cfg.area_start_x_m + sigma
+        x_ramp = self.cfg.area_start_x_m + sigma * self._cos
+        y_ramp = -self.cfg.lane_width_m - (self._ramp_len - sigma) * self._sin
+        main = self.road[None, :] == 0
+        return np.where(main, x_main, x_ramp), np.where(main, 0.0, y_ramp)
+
+    def transmitting(self, ms: int) -> np.ndarray:
+        """Mask of scenario vehicles that are on the air at ``ms``."""
+        s = self.sigma_m(np.array([ms]))[0]
+        return (s >= -self.cfg.lead_in_m) & (s < self.length_m)
+
+    def observed(self, ms: np.ndarray) -> np.ndarray:
+        """Mask (len(ms), n_scenario) of vehicles inside the adjusting area."""
+        s = self.sigma_m(ms)
+        return (s >= 0) & (s < self.length_m[None, :])
+
+    def scenario_xy(self, ms: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self._road_xy(self.sigma_m(ms))
+
+    def interferer_xy(self, ms: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Positions and heading (len(ms), n_interferers), reflecting at the box edges."""
+        n = self.cfg.interferers
+        t = self.scenario_time_s(ms)
+        if n == 0:
+            z = np.zeros((t.size, 0))
+            return z, z, z
+        leg = np.stack([np.searchsorted(self._turn_s[i], t, side="right") - 1 for i in range(n)], axis=1)
+        rows = np.arange(n)[None, :]
+        dt = t[:, None] - self._turn_s[rows, leg]
+        ux = self._ux[rows, leg] + self._vx[rows, leg] * dt
+        uy = self._uy[rows, leg] + self._vy[rows, leg] * dt
+        x0, x1, y0, y1 = self.box
+        x, fx = _reflect(ux, x0, x1)
+        y, fy = _reflect(uy, y0, y1)
+        heading = np.arctan2(self._vy[rows, leg] * fy, self._vx[rows, leg] * fx)
+        return x, y, heading
+
+    def state_fn(self, active_ids: tuple) -> callable:
+        """Engine state function for the given active ids (in engine column order)."""
+        idx = np.array([self.index[v] for v in active_ids], dtype=np.int64)
+        is_scn = idx < self.n_scenario
+        scn, itf = idx[is_scn], idx[~is_scn] - self.n_scenario
+
+        def states(subframes: np.ndarray) -> VehicleStates:
+            k = len(subframes)
+            x = np.zeros((k, idx.size))
+            y = np.zeros((k, idx.size))
+            v = np.zeros((k, idx.size))
+            h = np.zeros((k, idx.size))
+            road = np.zeros((k, idx.size), dtype=np.int64)
+            if scn.size:
+                sx, sy = self.scenario_xy(subframes)
+                x[:, is_scn], y[:, is_scn] = sx[:, scn], sy[:, scn]
+                moving = (self.scenario_time_s(subframes) > 0)[:, None]
+                v[:, is_scn] = np.where(moving, self.speed_mps[scn][None, :], 0.0)
+                h[:, is_scn] = np.where(self.road[scn] == 0, 0.0, np.deg2rad(self.cfg.ramp_angle_deg))[None, :]
+                road[:, is_scn] = self.road[scn][None, :]
+            if itf.size:
+                ix, iy, ih = self.interferer_xy(subframes)
+                x[:, ~is_scn], y[:, ~is_scn], h[:, ~is_scn] = ix[:, itf], iy[:, itf], ih[:, itf]
+                v[:, ~is_scn] = 0.0  # unknown to nobody: interferers are not observed
+            return VehicleStates(x, y, v, h, road)
+
+        return states
+
+
+def _reflect(u: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+    """Fold an unbounded coordinate into [lo, hi] (triangle wave) and the velocity sign there."""
+    w = hi - lo
+    m = np.mod(u - lo, 2 * w)
+    return np.where(m <= w, lo + m, hi - (m - w)), np.where(m <= w, 1.0, -1.0)
