@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import logging
 import sys
 from pathlib import Path
@@ -16,6 +17,10 @@ from rampmerge import __version__
 from rampmerge.errors import ConfigError, RampmergeError
 
 log = logging.getLogger("rampmerge")
+
+#: Modules that each add sub-commands with ``add_parser(subparsers)``; each must import fast (no heavy deps
+#: at module level).
+SUBCOMMAND_MODULES = ("rampmerge.v2x.cli", "rampmerge.sweep.cli")
 
 
 def _seed(text: str) -> int:
@@ -87,12 +92,14 @@ def build_parser() -> argparse.ArgumentParser:
     nets.add_argument("--name", default="ramp", help="file stem (default: ramp)")
     nets.set_defaults(func=cmd_nets)
 
-    try:
-        from rampmerge.v2x.cli import add_parser as add_v2x_parser
-    except ImportError:  # the V2X layer is optional until it lands
-        add_v2x_parser = None
-    if add_v2x_parser is not None:
-        add_v2x_parser(sub)
+    for module_name in SUBCOMMAND_MODULES:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:  # a layer that has not landed (or an optional extra) adds nothing
+            if exc.name is None or not (module_name == exc.name or module_name.startswith(exc.name + ".")):
+                raise
+            continue
+        module.add_parser(sub)
     return parser
 
 
