@@ -49,7 +49,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, gui=True))
     seed = _seed(args.seed)
     out = _out_dir(args.out)
-    summary = run_to_folder(config, seed, out)
+    summary = run_to_folder(config, seed, out, log_beliefs=args.log_beliefs)
     print(
         f"seed {seed}: {summary['n_vehicles']} vehicles, {summary['merges']}/{summary['n_merging_vehicles']} merged, "
         f"{summary['collisions']} collisions, {summary['emergency_brakes']} emergency brakes, "
@@ -84,6 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", required=True, help="root seed of the run (integer)")
     run.add_argument("--out", required=True, help="run folder to write")
     run.add_argument("--gui", action="store_true", help="watch the run in sumo-gui")
+    run.add_argument(
+        "--log-beliefs", action="store_true", help="also write beliefs.csv (one row per control instant and pair)"
+    )
     run.set_defaults(func=cmd_run)
 
     nets = sub.add_parser("nets", help="generate the ramp network (plain XML + netconvert)")

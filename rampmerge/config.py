@@ -16,6 +16,7 @@ from typing import Any, Literal
 from rampmerge.config_io import from_mapping, require, to_mapping
 from rampmerge.errors import ConfigError
 from rampmerge.nets.geometry import RampGeometry
+from rampmerge.v2x.config import SidelinkConfig
 
 CaccGainReading = Literal["sumo-defaults", "paper-literal"]
 
@@ -244,6 +245,95 @@ class SimConfig:
         return SPEED_MODE_SAFETY_NET if self.safety_net else SPEED_MODE_BELIEF_ONLY
 
 
+BeliefMode = Literal["perfect", "v2x-standard", "v2x-enhanced", "v2x-enhanced-resource", "v2x-random"]
+Correction = Literal["dead-reckoning", "none"]
+
+#: MAC scheme of each V2X belief mode.
+BELIEF_MODE_SCHEMES: dict[str, str] = {
+    "v2x-standard": "standard",
+    "v2x-enhanced": "enhanced",
+    "v2x-enhanced-resource": "enhanced-resource",
+    "v2x-random": "random",
+}
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """On-board range sensor as a fallback (beyond the paper; what real CACC does). Off by default."""
+
+    enabled: bool = False
+    """Use the sensor when V2X information about the leader is missing or too old."""
+    range_m: float = 100.0
+    """Radar range: it sees the same-lane leader within this bumper-to-bumper distance, without delay (m)."""
+    staleness_threshold_ms: float = 300.0
+    """Above this age of the believed leader's information (or with no believed leader, or when the radar sees
+    a same-lane vehicle more than 1 m nearer than the believed leader: one V2X does not know of), the vehicle
+    degrades from CACC on V2X beliefs to ACC on its sensor (ms)."""
+
+    def __post_init__(self) -> None:
+        require(self.range_m > 0, "beliefs.sensor.range_m", self.range_m, "> 0")
+        require(
+            self.staleness_threshold_ms > 0,
+            "beliefs.sensor.staleness_threshold_ms",
+            self.staleness_threshold_ms,
+            "> 0",
+        )
+
+
+@dataclass(frozen=True)
+class BeliefConfig:
+    """What vehicles know about each other (the belief provider of the loop)."""
+
+    mode: BeliefMode = "perfect"
+    """"perfect" (ground truth, age 0) or V2X over C-V2X Mode 4 with the MAC scheme in the name: "v2x-standard"
+    (SB-SPS), "v2x-enhanced" (ESB-SPS, subframe reading), "v2x-enhanced-resource" (ESB-SPS as printed),
+    "v2x-random" (no sensing)."""
+    correction: Correction = "dead-reckoning"
+    """Position correction of a received packet at the control instant: "dead-reckoning" (the paper: AoI x speed
+    along the reported heading) or "none"."""
+    control_period_ms: int = 100
+    """Each vehicle samples its beliefs every this many ms at its own random phase (paper: 100 ms)."""
+    warmup_s: float = 2.0
+    """V2X runs this long with vehicles frozen at their t = 0 positions before traffic starts (the paper lets
+    vehicles "communicate for a certain duration before the movement"), so SPS reservations are settled."""
+    interferers: int = 0
+    """Pure-interference transmitters moving by a random-direction model over the adjusting area (paper: 0, 20, 40)."""
+    interferer_speed_min_mps: float = 10.0
+    """Random-direction model: slowest leg speed (m/s)."""
+    interferer_speed_max_mps: float = 20.0
+    """Random-direction model: fastest leg speed (m/s)."""
+    interferer_turn_mean_s: float = 5.0
+    """Random-direction model: mean leg duration (s)."""
+    aoi_thresholds_ms: tuple[float, ...] = (40.0, 60.0, 80.0, 100.0, 120.0)
+    """AoI_th of the AOR metric (paper: 40 .. 120 ms)."""
+    error_thresholds_m: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0, 5.0)
+    """e_th of the PEOR metric (paper: 1 .. 5 m)."""
+    distances_m: tuple[float, ...] = (50.0, 100.0, 150.0, 200.0)
+    """d of AOR/PEOR: only other vehicles within this true distance count (paper: 50 .. 200 m)."""
+    drop_sender: str = ""
+    """Test and sensitivity hook: every packet of this vehicle id is lost (it becomes invisible)."""
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+
+    def __post_init__(self) -> None:
+        require(1 <= self.control_period_ms <= 1000, "beliefs.control_period_ms", self.control_period_ms, "1 .. 1000")
+        require(0 <= self.warmup_s <= 60, "beliefs.warmup_s", self.warmup_s, "0 .. 60")
+        require(0 <= self.interferers <= 500, "beliefs.interferers", self.interferers, "0 .. 500")
+        require(
+            0 < self.interferer_speed_min_mps <= self.interferer_speed_max_mps,
+            "beliefs.interferer_speed_min_mps",
+            self.interferer_speed_min_mps,
+            f"0 < min <= interferer_speed_max_mps ({self.interferer_speed_max_mps})",
+        )
+        require(self.interferer_turn_mean_s > 0, "beliefs.interferer_turn_mean_s", self.interferer_turn_mean_s, "> 0")
+        for name in ("aoi_thresholds_ms", "error_thresholds_m", "distances_m"):
+            values = getattr(self, name)
+            require(len(values) > 0 and all(v > 0 for v in values), f"beliefs.{name}", values, "positive numbers")
+
+    @property
+    def uses_v2x(self) -> bool:
+        return self.mode != "perfect"
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """Everything one run needs except the seed and output folder."""
@@ -252,6 +342,10 @@ class ExperimentConfig:
     traffic: TrafficConfig = field(default_factory=TrafficConfig)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    beliefs: BeliefConfig = field(default_factory=BeliefConfig)
+    v2x: SidelinkConfig = field(default_factory=SidelinkConfig)
+    """The C-V2X Mode 4 layer (docs/v2x.md); used when ``beliefs.mode`` is a V2X mode, which also sets the MAC
+    scheme (``v2x.mac.scheme`` must then be left at its default or agree)."""
     net_file: str | None = None
     """Use this ``.net.xml`` instead of building one from ``geometry`` (it must have the same edge ids)."""
 
@@ -262,8 +356,20 @@ class ExperimentConfig:
             self.vehicle.desired_speed_mps,
             f"<= geometry.speed_limit_mps ({self.geometry.speed_limit_mps})",
         )
+        scheme = BELIEF_MODE_SCHEMES.get(self.beliefs.mode)
+        if scheme is not None and self.v2x.mac.scheme not in ("standard", scheme):
+            raise ConfigError(
+                "v2x.mac.scheme", self.v2x.mac.scheme, f"{scheme!r} (set by beliefs.mode = {self.beliefs.mode!r})"
+            )
         if self.net_file is not None and not Path(self.net_file).is_file():
             raise ConfigError("net_file", self.net_file, "an existing .net.xml file")
+
+    def sidelink(self) -> SidelinkConfig:
+        """The sidelink config with the MAC scheme of the belief mode."""
+        import dataclasses
+
+        scheme = BELIEF_MODE_SCHEMES.get(self.beliefs.mode, self.v2x.mac.scheme)
+        return dataclasses.replace(self.v2x, mac=dataclasses.replace(self.v2x.mac, scheme=scheme))
 
     def to_dict(self) -> dict[str, Any]:
         return to_mapping(self)

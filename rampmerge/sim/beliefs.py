@@ -13,6 +13,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Protocol
 
+import numpy as np
+
+from rampmerge.sim.belief_metrics import BeliefSamples
 from rampmerge.sim.session import VehicleState
 
 
@@ -40,11 +43,13 @@ class BeliefSet:
 
     beliefs: tuple[Belief, ...]
     projected: tuple[float, ...]
+    at_s: float = float("nan")
+    """When these beliefs were sampled (the observer's control instant); AoI of a belief = at_s - generated_s."""
 
     @classmethod
-    def of(cls, beliefs: list[Belief]) -> BeliefSet:
+    def of(cls, beliefs: list[Belief], at_s: float = float("nan")) -> BeliefSet:
         ordered = tuple(sorted(beliefs, key=lambda b: (b.projected_m, b.vehicle_id)))
-        return cls(ordered, tuple(b.projected_m for b in ordered))
+        return cls(ordered, tuple(b.projected_m for b in ordered), at_s)
 
     def nearest_ahead(self, projected_m: float, exclude_id: str) -> Belief | None:
         """The believed vehicle with the smallest projected coordinate strictly ahead of ``projected_m``."""
@@ -58,6 +63,9 @@ class BeliefSet:
 
 
 class BeliefProvider(Protocol):
+    samples: BeliefSamples
+    """Control-instant samples (AoI, position error, true distance) for the AOR/PEOR metrics."""
+
     def update(self, time_s: float, truth: Mapping[str, VehicleState]) -> None:
         """Take the ground truth of the step (the provider decides what of it reaches whom)."""
 
@@ -68,11 +76,19 @@ class BeliefProvider(Protocol):
 class PerfectBeliefs:
     """Every vehicle knows every other vehicle's true state instantly (age 0)."""
 
-    def __init__(self, length_m: float) -> None:
+    def __init__(self, length_m: float, log: bool = False) -> None:
         self._length_m = length_m
+        self._log = log
         self._shared = BeliefSet((), ())
+        self.samples = BeliefSamples()
 
     def update(self, time_s: float, truth: Mapping[str, VehicleState]) -> None:
+        ids = list(truth)
+        xy = np.array([(s.x_m, s.y_m) for s in truth.values()]).reshape(-1, 2)
+        distance = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        zeros = np.zeros_like(distance)
+        pair = ~np.eye(len(ids), dtype=bool)
+        self.samples.add(ids, np.full(len(ids), time_s), pair, distance, zeros, zeros, zeros, self._log)
         self._shared = BeliefSet.of(
             [
                 Belief(
@@ -88,7 +104,8 @@ class PerfectBeliefs:
                     time_s,
                 )
                 for s in truth.values()
-            ]
+            ],
+            at_s=time_s,
         )
 
     def beliefs_of(self, observer_id: str) -> BeliefSet:
@@ -105,10 +122,11 @@ class ShiftedBeliefs:
     def __init__(self, inner: BeliefProvider, shift_m: float) -> None:
         self._inner = inner
         self._shift_m = shift_m
+        self.samples = inner.samples
 
     def update(self, time_s: float, truth: Mapping[str, VehicleState]) -> None:
         self._inner.update(time_s, truth)
 
     def beliefs_of(self, observer_id: str) -> BeliefSet:
         inner = self._inner.beliefs_of(observer_id)
-        return BeliefSet.of([replace(b, projected_m=b.projected_m + self._shift_m) for b in inner.beliefs])
+        return BeliefSet.of([replace(b, projected_m=b.projected_m + self._shift_m) for b in inner.beliefs], inner.at_s)

@@ -13,6 +13,7 @@ Lane changes stay with SUMO's sublane model (SL2015) until the RL controller tak
 
 from __future__ import annotations
 
+import itertools
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,7 +25,8 @@ from rampmerge.nets.build import net_for
 from rampmerge.nets.frame import NetFrame, load_frame
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
 from rampmerge.seeding import RunSeeds
-from rampmerge.sim.beliefs import BeliefProvider, PerfectBeliefs
+from rampmerge.sim.belief_metrics import BeliefSamples
+from rampmerge.sim.beliefs import BeliefProvider, BeliefSet, PerfectBeliefs
 from rampmerge.sim.session import CollisionRecord, SumoSession
 from rampmerge.traffic import VehicleSpec, inflow_vehicles, platoon_vehicles
 
@@ -50,6 +52,9 @@ TRAJECTORY_COLUMNS = (
     "co2_mg_per_s",
 )
 
+#: The radar overrides V2X when it sees a same-lane vehicle this much nearer than the believed leader (m).
+SENSOR_GAP_TOLERANCE_M = 1.0
+
 EVENT_COLUMNS = ("time_s", "event", "vehicle_id", "other_id", "detail")
 
 
@@ -64,6 +69,7 @@ class EpisodeResult:
     vehicle_steps: int = 0
     commanded_vehicle_steps: int = 0
     not_inserted: int = 0
+    belief_samples: BeliefSamples | None = None
 
 
 def resolve_net(config: ExperimentConfig) -> Path:
@@ -81,6 +87,42 @@ def draw_traffic(config: ExperimentConfig, seeds: RunSeeds, frame: NetFrame) -> 
     return platoon_vehicles(rng, config.geometry, lengths, config.traffic, config.vehicle)
 
 
+def make_beliefs(config: ExperimentConfig, seeds: RunSeeds, frame: NetFrame, log: bool = False) -> BeliefProvider:
+    """The belief provider ``config.beliefs.mode`` asks for (perfect, or V2X with its MAC scheme)."""
+    if not config.beliefs.uses_v2x:
+        return PerfectBeliefs(config.vehicle.length_m, log=log)
+    from rampmerge.sim.v2x_beliefs import V2XBeliefs
+
+    return V2XBeliefs(config, seeds.v2x, frame, log=log)
+
+
+def sensed_leaders(
+    truth: dict, length_m: float, min_gap_m: float, range_m: float
+) -> dict[str, tuple[str, float, float]]:
+    """Radar: per vehicle, the same-lane vehicle ahead within ``range_m`` as (id, gap in SUMO's convention, speed).
+
+    Ground truth without delay; a leader on the next lane (across a junction) is not seen.
+    """
+    by_lane: dict[str, list] = {}
+    for s in truth.values():
+        by_lane.setdefault(s.lane_id, []).append(s)
+    out = {}
+    for states in by_lane.values():
+        states.sort(key=lambda s: s.lane_pos_m)
+        for follower, leader in itertools.pairwise(states):
+            bumper_gap = leader.lane_pos_m - length_m - follower.lane_pos_m
+            if bumper_gap <= range_m:
+                out[follower.vehicle_id] = (leader.vehicle_id, bumper_gap - min_gap_m, leader.speed_mps)
+    return out
+
+
+def believed_leader_age_s(beliefs: BeliefSet, leader_id: str) -> float:
+    for b in beliefs.beliefs:
+        if b.vehicle_id == leader_id:
+            return beliefs.at_s - b.generated_s
+    return float("inf")
+
+
 def run_episode(
     config: ExperimentConfig,
     seeds: RunSeeds,
@@ -88,12 +130,14 @@ def run_episode(
     beliefs: BeliefProvider | None = None,
     on_step: Callable[[SumoSession, float], None] | None = None,
     specs: list[VehicleSpec] | None = None,
+    log_beliefs: bool = False,
 ) -> EpisodeResult:
     """Run one episode through the belief seam and return its records.
 
-    ``beliefs`` defaults to perfect beliefs. ``specs`` replaces the seeded traffic draw with a scripted
-    set of vehicles. ``on_step(session, time_s)`` is called after each step's
-    actuation (for tests and instrumentation; it must not command vehicles).
+    ``beliefs`` defaults to the provider ``config.beliefs`` asks for. ``specs`` replaces the seeded traffic
+    draw with a scripted set of vehicles. ``on_step(session, time_s)`` is called after each step's
+    actuation (for tests and instrumentation; it must not command vehicles). ``log_beliefs`` keeps one
+    sample per (control instant, observer, target) for ``beliefs.csv``.
     """
     frame = load_frame(net_path)
     if specs is None:
@@ -109,7 +153,10 @@ def run_episode(
     }
     emergency_dv = vehicle.emergency_decel_mps2 * dt
     accel_dv = vehicle.accel_mps2 * dt
-    provider = beliefs if beliefs is not None else PerfectBeliefs(vehicle.length_m)
+    provider = beliefs if beliefs is not None else make_beliefs(config, seeds, frame, log=log_beliefs)
+    sensor = config.beliefs.sensor
+    on_sensor: set[str] = set()
+    touching_before: set[tuple[str, str]] = set()
     origin_of = {s.vehicle_id: s.origin for s in specs}
     result = EpisodeResult(specs)
     rows = result.trajectory_rows
@@ -124,18 +171,42 @@ def run_episode(
             session.step()
             t = session.time_s
             truth = session.states()
+            # SUMO reports a collision in every step the two vehicles overlap (collision.action warn): count onsets
+            touching = set()
             for c in session.collisions():
-                result.collisions.append(c)
-                result.events.append((t, "collision", c.collider, c.victim, c.kind))
+                pair = (c.collider, c.victim)
+                touching.add(pair)
+                if pair not in touching_before:
+                    result.collisions.append(c)
+                    result.events.append((t, "collision", c.collider, c.victim, c.kind))
+            touching_before = touching
             for vid in session.arrived_ids():
                 result.events.append((t, "arrival", vid, "", ""))
             provider.update(t, truth)
+            radar = sensed_leaders(truth, vehicle.length_m, vehicle.min_gap_m, sensor.range_m) if sensor.enabled else {}
             for vid, s in truth.items():
                 if vid not in last_mode:
                     session.set_speed_mode(vid, config.sim.speed_mode)
                     result.events.append((t, "insertion", vid, "", s.lane_id))
-                request = follow_request(vid, s.projected_m, vehicle.min_gap_m, provider.beliefs_of(vid))
-                if request is None:
+                believed = provider.beliefs_of(vid)
+                request = follow_request(vid, s.projected_m, vehicle.min_gap_m, believed)
+                use_sensor = (
+                    sensor.enabled
+                    and vid in radar
+                    and (
+                        request is None
+                        or believed_leader_age_s(believed, request.leader_id) * 1000.0 > sensor.staleness_threshold_ms
+                        or radar[vid][1] < request.gap_m - SENSOR_GAP_TOLERANCE_M
+                    )
+                )
+                if use_sensor != (vid in on_sensor):
+                    session.set_acc_fallback(vid, use_sensor)
+                    (on_sensor.add if use_sensor else on_sensor.discard)(vid)
+                if use_sensor:
+                    leader_id, gap, leader_speed = radar[vid]
+                    mode = "acc-sensor"
+                    v_next = session.follow_speed(vid, s.speed_mps, gap, leader_speed, vehicle.decel_mps2, leader_id)
+                elif request is None:
                     mode, leader_id, gap = "free", "", nan
                     v_next = free_flow_speed_mps(
                         s.speed_mps, vehicle.accel_mps2, dt, allowed_mps[s.lane_id], vehicle.max_speed_mps
@@ -170,4 +241,5 @@ def run_episode(
                 on_step(session, t)
             if k == 0 and config.traffic.mode == "platoon":
                 result.not_inserted = session.pending_count()
+    result.belief_samples = provider.samples
     return result

@@ -8,6 +8,7 @@ import pandas as pd
 
 from rampmerge.config import ExperimentConfig
 from rampmerge.seeding import split_seed
+from rampmerge.sim.belief_metrics import BELIEF_LOG_COLUMNS, belief_metrics, metric_columns
 from rampmerge.sim.loop import EVENT_COLUMNS, TRAJECTORY_COLUMNS, EpisodeResult, resolve_net, run_episode
 from rampmerge.sim.outputs import table, versions, write_csv, write_manifest, write_toml
 from rampmerge.sim.summary import SUMMARY_COLUMNS, summarize
@@ -16,7 +17,7 @@ from rampmerge.sim.summary import SUMMARY_COLUMNS, summarize
 def summary_of(config: ExperimentConfig, seed: int, result: EpisodeResult, traj: pd.DataFrame) -> dict[str, object]:
     """The summary row of an episode whose trajectory table is ``traj``."""
     since = config.traffic.warmup_s if config.traffic.mode == "inflow" else 0.0
-    return summarize(
+    row = summarize(
         traj,
         seed=seed,
         config_hash=config.digest(),
@@ -29,18 +30,28 @@ def summary_of(config: ExperimentConfig, seed: int, result: EpisodeResult, traj:
         not_inserted=result.not_inserted,
         since_s=since,
     )
+    b = config.beliefs
+    row.update(belief_metrics(result.belief_samples, b.aoi_thresholds_ms, b.error_thresholds_m, b.distances_m))
+    return row
 
 
-def run_to_folder(config: ExperimentConfig, seed: int, out_dir: Path) -> dict[str, object]:
-    """Run one episode and write ``trajectories.csv``, ``events.csv``, ``config.toml``, ``manifest.json``
-    and, last, ``summary.csv`` into ``out_dir``. Returns the summary row."""
+def summary_columns(config: ExperimentConfig) -> list[str]:
+    b = config.beliefs
+    return [*SUMMARY_COLUMNS, *metric_columns(b.aoi_thresholds_ms, b.error_thresholds_m, b.distances_m)]
+
+
+def run_to_folder(config: ExperimentConfig, seed: int, out_dir: Path, log_beliefs: bool = False) -> dict[str, object]:
+    """Run one episode and write ``trajectories.csv``, ``events.csv``, ``config.toml``, ``manifest.json``,
+    with ``log_beliefs`` also ``beliefs.csv``, and, last, ``summary.csv`` into ``out_dir``. Returns the summary."""
     seeds = split_seed(seed)
     net = resolve_net(config)
-    result = run_episode(config, seeds, net)
+    result = run_episode(config, seeds, net, log_beliefs=log_beliefs)
     traj = table(result.trajectory_rows, TRAJECTORY_COLUMNS)
     summary = summary_of(config, seed, result, traj)
     write_csv(out_dir / "trajectories.csv", traj)
     write_csv(out_dir / "events.csv", table(result.events, EVENT_COLUMNS))
+    if log_beliefs:
+        write_csv(out_dir / "beliefs.csv", table(result.belief_samples.log_rows, BELIEF_LOG_COLUMNS))
     write_toml(out_dir / "config.toml", config.to_dict())
     write_manifest(
         out_dir / "manifest.json",
@@ -54,5 +65,5 @@ def run_to_folder(config: ExperimentConfig, seed: int, out_dir: Path) -> dict[st
             "net_file": net.name,
         },
     )  # fmt: skip
-    write_csv(out_dir / "summary.csv", pd.DataFrame([summary], columns=list(SUMMARY_COLUMNS)))
+    write_csv(out_dir / "summary.csv", pd.DataFrame([summary], columns=summary_columns(config)))
     return summary

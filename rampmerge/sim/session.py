@@ -229,5 +229,13 @@ class SumoSession:
     def set_speed(self, vehicle_id: str, speed_mps: float) -> None:
         self._ls.vehicle.setSpeed(vehicle_id, speed_mps)
 
+    def set_acc_fallback(self, vehicle_id: str, on: bool) -> None:
+        """Force SUMO's CACC into its ACC law (communications override "leader is no CAV") or back to normal.
+
+        Used when a vehicle degrades to its on-board sensor: it then follows like SUMO's CACC does behind a
+        non-CACC leader (a test pins that the two answers agree).
+        """
+        self._ls.vehicle.setParameter(vehicle_id, "carFollowModel.caccCommunicationsOverrideMode", "2" if on else "0")
+
     def set_speed_mode(self, vehicle_id: str, speed_mode: int) -> None:
         self._ls.vehicle.setSpeedMode(vehicle_id, speed_mode)

@@ -1,0 +1,296 @@
+"""V2X beliefs: what each vehicle has actually received over C-V2X Mode 4, at its own control instants.
+
+Timeline. SUMO time t (s) maps to sidelink subframe ``warmup_ms + 1000 t``. Before traffic starts, the sidelink
+runs ``beliefs.warmup_s`` with every vehicle frozen at its t = 0 position. At each traffic step the loop calls
+:meth:`V2XBeliefs.update` with the ground truth at t; the sidelink then runs the 100 subframes of (t - dT, t]
+with positions, speeds and headings interpolated linearly between SUMO's states at t - dT and t (a vehicle
+that left at t keeps its last state; one that entered at t joins the sidelink at t).
+
+Control instants. Each vehicle controls itself every ``control_period_ms`` at its own phase phi (drawn once,
+uniform in the period). Within the step (t - dT, t] its instant is c = t - dT + phi: its belief is the latest
+packet per sender delivered to its application by c, corrected to c, and the resulting command is applied at
+t, i.e. to SUMO's next step (so a command acts 0..dT after its instant; SUMO cannot act between steps).
+The ego's own speed and position are its own (true) ones.
+
+Projection. A corrected position is projected onto the 1-D projected coordinate with the road the packet
+reports: on "MAIN" and "MERGING" (the straight main road and acceleration lane) it is x; on "MERGE" (the
+straight ramp) it is the ramp's end minus the distance along the ramp still to drive.
+
+Metrics (the paper's AOR and PEOR): at every control instant, for every scenario vehicle (not interferers) and
+every other scenario vehicle within a true distance d, the AoI (infinite if nothing was ever received: the
+target does not exist for the observer, which counts as over every threshold) and the position error of the
+belief the controller uses (after correction when correction is on) against the target's true position at c.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from rampmerge.config import ExperimentConfig
+from rampmerge.nets.frame import NetFrame
+from rampmerge.sim.belief_metrics import BeliefSamples
+from rampmerge.sim.beliefs import Belief, BeliefSet
+from rampmerge.sim.session import VehicleState
+from rampmerge.v2x.beliefs import ROAD_NAMES, DeliveryBatch, VehicleStates
+from rampmerge.v2x.mobility import RandomDirection
+from rampmerge.v2x.sidelink import SidelinkEngine
+
+ROAD_CODE = {name: code for code, name in enumerate(ROAD_NAMES)}
+INTERFERER_PREFIX = "interferer."
+
+_STREAM_ENGINE, _STREAM_PHASES, _STREAM_INTERFERERS = 0, 1, 2
+
+
+def child_seed(parent: np.random.SeedSequence, index: int) -> np.random.SeedSequence:
+    """A fixed child of ``parent`` (unlike ``spawn``, calling it twice gives the same stream)."""
+    return np.random.SeedSequence(parent.entropy, spawn_key=(*parent.spawn_key, index))
+
+
+def dead_reckon(
+    x_m: np.ndarray, y_m: np.ndarray, speed_mps: np.ndarray, heading_rad: np.ndarray, aoi_ms: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's position correction: move the reported position AoI x speed along the reported heading."""
+    travelled = speed_mps * aoi_ms / 1000.0
+    return x_m + travelled * np.cos(heading_rad), y_m + travelled * np.sin(heading_rad)
+
+
+class V2XBeliefs:
+    """Belief provider backed by the C-V2X Mode 4 sidelink engine (implements the loop's BeliefProvider)."""
+
+    def __init__(self, config: ExperimentConfig, v2x_seed: np.random.SeedSequence, frame: NetFrame, log: bool = False):
+        self._cfg = config.beliefs
+        self._step_ms = round(config.sim.step_length_s * 1000)
+        self._warmup_ms = round(self._cfg.warmup_s * 1000)
+        self._length_m = config.vehicle.length_m
+        self._frame = frame
+        self._log = log
+        self._correct = self._cfg.correction == "dead-reckoning"
+        self._engine = SidelinkEngine(config.sidelink(), child_seed(v2x_seed, _STREAM_ENGINE))
+        self._phase_rng = np.random.default_rng(child_seed(v2x_seed, _STREAM_PHASES))
+        self._phase_ms: dict[str, int] = {}
+        ramp = frame.lanes[frame.ramp_lane_ids[0]]
+        direction = np.subtract(ramp.end_xy, ramp.start_xy)
+        self._ramp_dir = direction / np.linalg.norm(direction)
+        self._ramp_end = np.asarray(ramp.end_xy)
+        self._ramp_end_projected = ramp.projected_start_m + ramp.length_m
+        g = config.geometry
+        ramp_bottom = g.ramp_start_xy()[1]
+        box = (g.x_main_start_m - 5.0, g.x_p_m + 5.0, ramp_bottom - 5.0, 5.0 + (g.main_lanes - 1) * g.lane_width_m)
+        horizon_s = config.sim.duration_s + self._cfg.warmup_s + 1.0
+        self._interferers = RandomDirection(
+            self._cfg.interferers,
+            box,
+            (self._cfg.interferer_speed_min_mps, self._cfg.interferer_speed_max_mps),
+            self._cfg.interferer_turn_mean_s,
+            horizon_s,
+            np.random.default_rng(child_seed(v2x_seed, _STREAM_INTERFERERS)),
+        )
+        self._interferer_ids = tuple(f"{INTERFERER_PREFIX}{k}" for k in range(self._cfg.interferers))
+        for vid in self._interferer_ids:
+            self._engine.add_vehicle(vid)
+        # Latest delivered packet per (receiver uid, sender uid): columns of the packet content.
+        self._latest: dict[str, np.ndarray] = {}
+        self._grow(64)
+        self._prev: Mapping[str, VehicleState] = {}
+        self._prev_ms = 0
+        self._snapshots: dict[str, BeliefSet] = {}
+        self._started = False
+        self.samples = BeliefSamples()
+
+    # -- storage -------------------------------------------------------------------------------------------
+    def _grow(self, need: int) -> None:
+        old = self._latest
+        cap = max(need, 2 * (old["generation_ms"].shape[0] if old else 0))
+        new = {
+            "generation_ms": np.full((cap, cap), -1, dtype=np.int64),
+            "delivery_ms": np.zeros((cap, cap), dtype=np.int64),
+            "x_m": np.zeros((cap, cap)),
+            "y_m": np.zeros((cap, cap)),
+            "speed_mps": np.zeros((cap, cap)),
+            "heading_rad": np.zeros((cap, cap)),
+            "road": np.zeros((cap, cap), dtype=np.int64),
+        }
+        if old:
+            n = old["generation_ms"].shape[0]
+            for k, arr in old.items():
+                new[k][:n, :n] = arr
+        self._latest = new
+
+    def _ingest(self, batch: DeliveryBatch, mask: np.ndarray) -> None:
+        r, s, g = batch.receiver_uid[mask], batch.sender_uid[mask], batch.generation_ms[mask]
+        if r.size == 0:
+            return
+        top = int(max(r.max(), s.max())) + 1
+        if top > self._latest["generation_ms"].shape[0]:
+            self._grow(top)
+        # the newest generation per (receiver, sender) pair of the batch, if newer than what is stored
+        order = np.lexsort((g, s, r))
+        r, s = r[order], s[order]
+        last = np.ones(order.size, dtype=bool)
+        last[:-1] = (r[1:] != r[:-1]) | (s[1:] != s[:-1])
+        rows = order[last]
+        r, s = r[last], s[last]
+        newer = batch.generation_ms[mask][rows] > self._latest["generation_ms"][r, s]
+        for k in self._latest:
+            self._latest[k][r[newer], s[newer]] = getattr(batch, k)[mask][rows][newer]
+
+    # -- the provider protocol -----------------------------------------------------------------------------
+    def subframe_of(self, time_s: float) -> int:
+        return self._warmup_ms + round(time_s * 1000)
+
+    def update(self, time_s: float, truth: Mapping[str, VehicleState]) -> None:
+        now = self.subframe_of(time_s)
+        if not self._started:
+            self._started = True
+            for vid in truth:
+                self._join(vid)
+            self._prev, self._prev_ms = truth, self._engine.now_subframe
+            span_start = now - self._step_ms
+            if span_start > self._engine.now_subframe:
+                self._advance(span_start, truth, truth)
+        else:
+            span_start = self._prev_ms
+        batch = self._advance(now, self._prev, truth)
+        self._snapshot(span_start, batch, truth)
+        for vid in [v for v in self._prev if v not in truth]:
+            self._engine.remove_vehicle(vid)
+        for vid in truth:
+            if vid not in self._phase_ms:
+                self._join(vid)
+        self._prev, self._prev_ms = truth, now
+
+    def beliefs_of(self, observer_id: str) -> BeliefSet:
+        return self._snapshots.get(observer_id, BeliefSet((), ()))
+
+    # -- internals -----------------------------------------------------------------------------------------
+    def _join(self, vid: str) -> None:
+        self._phase_ms[vid] = int(self._phase_rng.integers(self._cfg.control_period_ms))
+        self._engine.add_vehicle(vid)
+
+    def _state_fn(self, prev: Mapping[str, VehicleState], cur: Mapping[str, VehicleState], t0_ms: int, t1_ms: int):
+        ids = self._engine.active_ids
+        road_ids = [v for v in ids if not str(v).startswith(INTERFERER_PREFIX)]
+        cols = np.array([i for i, v in enumerate(ids) if not str(v).startswith(INTERFERER_PREFIX)], dtype=np.int64)
+        icols = np.array([i for i, v in enumerate(ids) if str(v).startswith(INTERFERER_PREFIX)], dtype=np.int64)
+        inum = np.array([int(str(ids[i])[len(INTERFERER_PREFIX) :]) for i in icols], dtype=np.int64)
+
+        def pick(states: Mapping[str, VehicleState], fallback: Mapping[str, VehicleState], vid: str) -> VehicleState:
+            return states.get(vid) or fallback[vid]
+
+        a = [pick(prev, cur, v) for v in road_ids]
+        b = [pick(cur, prev, v) for v in road_ids]
+        ax = np.array([[s.x_m, s.y_m, s.speed_mps, s.heading_rad] for s in a]).reshape(-1, 4)
+        bx = np.array([[s.x_m, s.y_m, s.speed_mps, s.heading_rad] for s in b]).reshape(-1, 4)
+        dh = np.arctan2(np.sin(bx[:, 3] - ax[:, 3]), np.cos(bx[:, 3] - ax[:, 3]))
+        road = np.array([ROAD_CODE[s.road] for s in b], dtype=np.int64)
+        span = max(t1_ms - t0_ms, 1)
+        warm = self._warmup_ms
+
+        def states(subframes: np.ndarray) -> VehicleStates:
+            w = np.clip((subframes - t0_ms) / span, 0.0, 1.0)[:, None]
+            shape = (subframes.size, len(ids))
+            x, y, v, h = np.zeros(shape), np.zeros(shape), np.zeros(shape), np.zeros(shape)
+            code = np.zeros(shape, dtype=np.int64)
+            if cols.size:
+                x[:, cols] = ax[:, 0] + w * (bx[:, 0] - ax[:, 0])
+                y[:, cols] = ax[:, 1] + w * (bx[:, 1] - ax[:, 1])
+                v[:, cols] = ax[:, 2] + w * (bx[:, 2] - ax[:, 2])
+                h[:, cols] = ax[:, 3] + w * dh
+                code[:, cols] = road
+            if icols.size:
+                # interferers rest during the warm-up like everybody else
+                t_s = np.maximum(subframes - warm, 0) / 1000.0
+                ix, iy, ih, iv = self._interferers.states(t_s)
+                moving = (subframes >= warm)[:, None]
+                x[:, icols], y[:, icols], h[:, icols] = ix[:, inum], iy[:, inum], ih[:, inum]
+                v[:, icols] = np.where(moving, iv[:, inum], 0.0)
+            return VehicleStates(x, y, v, h, code)
+
+        return states
+
+    def _advance(self, until_ms: int, prev: Mapping[str, VehicleState], cur: Mapping[str, VehicleState]):
+        start = self._engine.now_subframe
+        return self._engine.advance(until_ms, self._state_fn(prev, cur, start, until_ms))
+
+    def _snapshot(self, span_start_ms: int, batch: DeliveryBatch, truth: Mapping[str, VehicleState]) -> None:
+        """Ingest deliveries up to each observer's control instant, freeze its beliefs there, ingest the rest."""
+        engine = self._engine
+        uid_of = engine.uid_of
+        observers = [v for v in truth if v in uid_of]
+        obs_uid = np.array([uid_of[v] for v in observers], dtype=np.int64)
+        instant = span_start_ms + np.array([self._phase_ms[v] for v in observers], dtype=np.int64)
+        instant_of_uid = np.full(len(engine.ids), np.iinfo(np.int64).max, dtype=np.int64)
+        instant_of_uid[obs_uid] = instant
+        if self._cfg.drop_sender and self._cfg.drop_sender in uid_of:
+            keep = batch.sender_uid != uid_of[self._cfg.drop_sender]
+        else:
+            keep = np.ones(len(batch), dtype=bool)
+        early = keep & (batch.delivery_ms <= instant_of_uid[batch.receiver_uid])
+        self._ingest(batch, early)
+        self._freeze(observers, obs_uid, instant, span_start_ms, truth)
+        self._ingest(batch, keep & ~early)
+
+    def _projected(self, x: np.ndarray, y: np.ndarray, road: np.ndarray) -> np.ndarray:
+        along_to_end = (self._ramp_end[0] - x) * self._ramp_dir[0] + (self._ramp_end[1] - y) * self._ramp_dir[1]
+        return np.where(road == ROAD_CODE["MERGE"], self._ramp_end_projected - along_to_end, x)
+
+    def _freeze(self, observers, obs_uid, instant, span_start_ms, truth) -> None:
+        n = len(observers)
+        snapshots: dict[str, BeliefSet] = {}
+        if n == 0:
+            self._snapshots = snapshots
+            return
+        cap = self._latest["generation_ms"].shape[0]
+        if int(obs_uid.max()) >= cap:
+            self._grow(int(obs_uid.max()) + 1)
+        lat = {k: a[np.ix_(obs_uid, obs_uid)] for k, a in self._latest.items()}
+        heard = lat["generation_ms"] >= 0
+        np.fill_diagonal(heard, False)
+        aoi = np.where(heard, instant[:, None] - lat["generation_ms"], np.inf)
+        age = np.where(heard, aoi, 0.0)
+        if self._correct:
+            bx, by = dead_reckon(lat["x_m"], lat["y_m"], lat["speed_mps"], lat["heading_rad"], age)
+        else:
+            bx, by = lat["x_m"], lat["y_m"]
+        projected = self._projected(bx, by, lat["road"])
+        # true states of the targets at each observer's instant (interpolated like the sidelink positions)
+        prev = self._prev
+        w = np.clip((instant - span_start_ms) / self._step_ms, 0.0, 1.0)
+        cur_xy = np.array([[truth[v].x_m, truth[v].y_m] for v in observers])
+        prev_xy = np.array([[(prev.get(v) or truth[v]).x_m, (prev.get(v) or truth[v]).y_m] for v in observers])
+        # true_xy[i, j]: target j at observer i's instant
+        true_x = prev_xy[None, :, 0] + w[:, None] * (cur_xy[None, :, 0] - prev_xy[None, :, 0])
+        true_y = prev_xy[None, :, 1] + w[:, None] * (cur_xy[None, :, 1] - prev_xy[None, :, 1])
+        own_x = np.diagonal(true_x)[:, None]
+        own_y = np.diagonal(true_y)[:, None]
+        distance = np.hypot(true_x - own_x, true_y - own_y)
+        err_before = np.where(heard, np.hypot(lat["x_m"] - true_x, lat["y_m"] - true_y), np.inf)
+        err_after = np.where(heard, np.hypot(bx - true_x, by - true_y), np.inf)
+        pair = ~np.eye(n, dtype=bool)
+        scenario = np.array([not v.startswith(INTERFERER_PREFIX) for v in observers])
+        pair &= scenario[:, None] & scenario[None, :]
+        self.samples.add(
+            observers, (instant - self._warmup_ms) / 1000.0, pair, distance, aoi, err_before, err_after, self._log
+        )
+        to_s = 1000.0
+        for i, vid in enumerate(observers):
+            known = np.flatnonzero(heard[i])
+            beliefs = [
+                Belief(
+                    observers[j],
+                    float(projected[i, j]),
+                    float(bx[i, j]),
+                    float(by[i, j]),
+                    float(lat["speed_mps"][i, j]),
+                    float(lat["heading_rad"][i, j]),
+                    ROAD_NAMES[int(lat["road"][i, j])],
+                    self._length_m,
+                    (float(lat["generation_ms"][i, j]) - self._warmup_ms) / to_s,
+                    (float(lat["delivery_ms"][i, j]) - self._warmup_ms) / to_s,
+                )
+                for j in known
+            ]
+            snapshots[vid] = BeliefSet.of(beliefs, at_s=(float(instant[i]) - self._warmup_ms) / to_s)
+        self._snapshots = snapshots
