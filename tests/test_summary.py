@@ -7,7 +7,13 @@ import math
 import pandas as pd
 import pytest
 
-from rampmerge.sim.summary import emergency_brake_onsets, min_time_gap_s, objective_terms, same_lane_gaps
+from rampmerge.sim.summary import (
+    emergency_brake_onsets,
+    min_time_gap_s,
+    objective_terms,
+    same_lane_gaps,
+    throughput_veh_per_h,
+)
 
 
 def frame(rows):
@@ -50,3 +56,11 @@ def test_true_gaps_use_same_lane_only():
     assert gaps["true_gap_m"].iloc[0] == 20.0
     assert min_time_gap_s(gaps) == 2.0
     assert math.isnan(min_time_gap_s(gaps.iloc[0:0]))
+
+
+def test_throughput_counts_crossings_of_o():
+    rows = []
+    for k, t in enumerate((0.0, 0.1, 0.2, 0.3)):
+        rows.append((t, "a", "main", "l", 0.0, -0.5 + k * 1.0, 10.0, 0.0, 0.0))  # crosses x = 0 once
+        rows.append((t, "b", "main", "l", 0.0, -50.0, 10.0, 0.0, 0.0))  # never
+    assert throughput_veh_per_h(frame(rows), 0.1) == pytest.approx(1 / 0.4 * 3600)

@@ -23,6 +23,8 @@ SUMMARY_COLUMNS = (
     "collisions",
     "emergency_brakes",
     "mean_speed_mps",
+    "mainline_mean_speed_mps",
+    "throughput_veh_per_h",
     "min_time_gap_s",
     "min_ttc_s",
     "objective_sum_accel_sq",
@@ -59,6 +61,17 @@ def objective_terms(traj: pd.DataFrame, x_p_m: float, step_s: float) -> dict[str
     }
     terms["objective_total"] = sum(terms.values())
     return terms
+
+
+def throughput_veh_per_h(traj: pd.DataFrame, step_s: float) -> float:
+    """Vehicles passing point O (x = 0, the end of the merging area) per hour of the observed window."""
+    if traj.empty:
+        return float("nan")
+    ordered = traj.sort_values(["vehicle_id", "time_s"], kind="stable")
+    before = ordered.groupby("vehicle_id", sort=False)["x_m"].shift(1)
+    crossings = int(((before < 0.0) & (ordered["x_m"] >= 0.0)).sum())
+    span_s = traj["time_s"].max() - traj["time_s"].min() + step_s
+    return crossings / span_s * 3600.0
 
 
 def same_lane_gaps(traj: pd.DataFrame, length_m: float) -> pd.DataFrame:
@@ -121,6 +134,10 @@ def summarize(
         "collisions": int(n_collisions),
         "emergency_brakes": len(emergency_brake_onsets(window, decel_mps2)),
         "mean_speed_mps": float(window["speed_mps"].mean()) if len(window) else float("nan"),
+        "mainline_mean_speed_mps": float(window.loc[window["origin"] == "main", "speed_mps"].mean())
+        if (window["origin"] == "main").any()
+        else float("nan"),
+        "throughput_veh_per_h": throughput_veh_per_h(window, step_s),
     }
     gaps = same_lane_gaps(window, length_m)
     row["min_time_gap_s"] = min_time_gap_s(gaps)
