@@ -34,7 +34,7 @@ nets: $(STAMP)  ## sumo_nets/ramp.{nod,edg,con,net}.xml from the default geometr
 	$(BIN)/rampmerge nets --out sumo_nets --name ramp
 
 bench: $(STAMP)  ## loop vs bare SUMO, and the V2X MAC speed
-	$(BIN)/python experiments/bench/bench_loop.py $(if $(QUICK),--quick)
+	$(BIN)/python experiments/bench/bench_loop.py --coupled $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_v2x.py $(if $(QUICK),--quick)
 
 fig-aor: $(STAMP)  ## AOR vs AoI threshold, standard vs enhanced -> results/fig-aor/

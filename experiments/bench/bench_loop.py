@@ -1,14 +1,17 @@
-"""Benchmark: the traffic loop with perfect beliefs versus the bare ``sumo`` binary on the same scenarios.
+"""Benchmark: the traffic loop versus the bare ``sumo`` binary on the same scenarios.
 
 20 episodes of 40 s at the paper's densities. Ours: ``run_episode`` in this process after imports (every
-vehicle commanded every step, trajectories kept in memory, no CSV writing). Baseline: the same vehicles
-from a route file, each episode a whole ``sumo`` process (start-up included, no Python). Prints both
-totals and the ratio; median of 3 repeats. Run: ``make bench`` (or ``python experiments/bench/bench_loop.py``).
+vehicle commanded every step, trajectories kept in memory, no CSV writing), once with perfect beliefs and
+once V2X-coupled (``--coupled``: ESB-SPS, 40 interference vehicles, RRI 20 ms, belief logging off).
+Baseline: the same vehicles from a route file, each episode a whole ``sumo`` process (start-up included, no
+Python). Prints totals, the ratios and simulated seconds per wall second; median of 3 repeats.
+Run: ``make bench`` (or ``python experiments/bench/bench_loop.py [--coupled]``).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import subprocess
 import sys
@@ -16,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from rampmerge.config import ExperimentConfig, SimConfig
+from rampmerge.config import BeliefConfig, ExperimentConfig, SimConfig
 from rampmerge.nets.frame import load_frame
 from rampmerge.seeding import split_seed
 from rampmerge.sim.loop import draw_traffic, resolve_net, run_episode
@@ -82,6 +85,7 @@ def main() -> int:
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="4 episodes, 1 repeat (smoke run)")
+    parser.add_argument("--coupled", action="store_true", help="also time the V2X-coupled loop (40 interferers)")
     args = parser.parse_args()
     episodes, repeats = (4, 1) if args.quick else (args.episodes, args.repeats)
     config = ExperimentConfig(sim=SimConfig(duration_s=40.0))
@@ -100,6 +104,17 @@ def main() -> int:
     print(f"  rampmerge loop (perfect)   : {o:8.3f} s   repeats {[round(x, 3) for x in ours]}")
     print(f"  ratio loop / bare sumo     : {o / b:8.2f}x   (target <= 3x)")
     print(f"  ratio loop / native libsumo: {o / n:8.2f}x   (the Python loop's own cost)")
+    if args.coupled:
+        coupled = dataclasses.replace(config, beliefs=BeliefConfig(mode="v2x-enhanced", interferers=40))
+        timings = [time_loop(coupled, seeds, net) for _ in range(repeats)]
+        c = statistics.median(timings)
+        simulated = episodes * config.sim.duration_s
+        print(
+            f"  coupled loop (ESB-SPS, 40 interferers, RRI {coupled.v2x.mac.rri_ms} ms): {c:8.3f} s   "
+            f"repeats {[round(x, 3) for x in timings]}"
+        )
+        print(f"  ratio coupled / bare sumo  : {c / b:8.2f}x   (target <= 10x)")
+        print(f"  coupled speed              : {simulated / c:8.1f}x real time   (target >= 20x)")
     return 0
 
 
