@@ -92,3 +92,27 @@ def test_console_script_help():
     exe = Path(sys.executable).parent / "rampmerge"
     proc = subprocess.run([str(exe), "run", "--help"], capture_output=True, text=True, check=False)
     assert proc.returncode == 0 and "--seed" in proc.stdout
+
+
+def test_missing_or_mismatched_sumo_says_how_to_install(monkeypatch, tmp_path, short_config, capsys):
+    from rampmerge import sumo_tools
+
+    monkeypatch.setattr(sumo_tools, "package_version", lambda dist: None if dist == "libsumo" else "1.28.0")
+    assert main(["run", "--config", str(short_config), "--seed", "1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "libsumo is not installed" in err and "pip install eclipse-sumo==1.28.0" in err
+    monkeypatch.setattr(sumo_tools, "package_version", lambda dist: "1.27.0" if dist == "sumolib" else "1.28.0")
+    assert main(["run", "--config", str(short_config), "--seed", "1", "--out", str(tmp_path / "o")]) == 2
+    assert "mismatch" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_inflow_mode_runs_with_warmup(tmp_path):
+    cfg = tmp_path / "inflow.toml"
+    cfg.write_text('[traffic]\nmode = "inflow"\ninflow_veh_per_h = 1200.0\nwarmup_s = 10.0\n[sim]\nduration_s = 30.0\n')
+    assert main(["run", "--config", str(cfg), "--seed", "2", "--out", str(tmp_path / "o")]) == 0
+    traj = pd.read_csv(tmp_path / "o" / "trajectories.csv")
+    first_seen = traj.groupby("vehicle_id")["time_s"].min()
+    assert first_seen.max() > 10.0 and first_seen.min() < 5.0  # vehicles keep entering
+    summary = pd.read_csv(tmp_path / "o" / "summary.csv")
+    assert summary["vehicle_steps"][0] == len(traj)
