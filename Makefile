@@ -6,12 +6,12 @@ STAMP  := $(VENV)/.setup-stamp
 SEED   ?= 1
 QUICK  ?=
 
-.PHONY: setup demo test lint format nets bench fig-aor fig-peor clean
+.PHONY: setup demo test lint format nets bench fig-aor fig-peor experiments demo-sweep clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev]'
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev,rl,ray]'
 	touch $(STAMP)
 
 setup: $(STAMP)  ## venv + pinned install
@@ -42,6 +42,14 @@ fig-aor: $(STAMP)  ## AOR vs AoI threshold, standard vs enhanced -> results/fig-
 
 fig-peor: $(STAMP)  ## PEOR vs position-error threshold -> results/fig-peor/
 	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric peor --out results/fig-peor $(if $(QUICK),--quick)
+
+SWEEP_FLAGS ?=
+experiments: $(STAMP)  ## every sweep in experiments/*.toml -> results/<name>/ (QUICK=1: the *_quick variants)
+	@set -e; for f in $(if $(QUICK),$(wildcard experiments/*_quick.toml),$(filter-out %_quick.toml,$(wildcard experiments/*.toml))); do \
+	  $(BIN)/rampmerge sweep $$f --out results/$$(basename $$f .toml) $(SWEEP_FLAGS); done
+
+demo-sweep: $(STAMP)  ## density x seeds sweep of the episode runner -> results/demo_sweep[_quick]/
+	$(BIN)/rampmerge sweep experiments/demo_sweep$(if $(QUICK),_quick).toml --out results/demo_sweep$(if $(QUICK),_quick) $(SWEEP_FLAGS)
 
 clean:
 	rm -rf results .pytest_cache .ruff_cache

@@ -1,0 +1,93 @@
+"""``rampmerge sweep FILE --out DIR``: parse, validate, run, report. Imports nothing heavy at module level.
+
+Exit codes: 0 every run succeeded, 1 some runs failed (their count is printed; details in failures.csv),
+2 bad input (nothing was run), 130 interrupted (whole results so far are kept; rerun to resume).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def add_parser(subparsers: Any) -> None:
+    """Add the ``sweep`` command to the top-level subparsers."""
+    p = subparsers.add_parser(
+        "sweep",
+        help="run a sweep file (base config x grid x seeds), resumable, in parallel, into tidy CSV tables",
+        description="Run every run of a sweep file, one fresh process per run; finished runs are skipped, "
+        "so rerunning the same command resumes. See docs/sweep.md.",
+    )
+    p.add_argument("file", type=Path, help="sweep file (TOML), e.g. experiments/demo_sweep.toml")
+    p.add_argument("--out", type=Path, required=True, help="output folder (runs/, runs.csv, aggregate.csv, ...)")
+    p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: cores; Ray: cluster CPUs)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks")
+    p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray instance)")
+    p.add_argument("--timeout-s", type=float, default=None, help="per-run time limit in seconds (overrides file)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (for logs); the final line is printed")
+    p.set_defaults(func=cmd_sweep)
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt  # a batch scheduler's SIGTERM stops the sweep like Ctrl-C: whole results only
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from rampmerge.errors import ConfigError
+    from rampmerge.sweep.spec import load_sweep
+    from rampmerge.sweep.sweep import run_sweep
+
+    if args.address is not None and args.backend != "ray":
+        raise ConfigError("--address", args.address, "only with --backend ray")
+    spec = load_sweep(args.file)
+    bar: Any = None
+
+    def progress(outcome: Any, done: int, total: int) -> None:
+        nonlocal bar
+        if args.quiet:
+            return
+        if bar is None:
+            bar = tqdm(total=total, initial=done, unit="run", desc="sweep", file=sys.stderr, dynamic_ncols=True)
+            return
+        bar.update(1)
+        failed = getattr(progress, "failed", 0) + (outcome.status == "failed")
+        progress.failed = failed  # type: ignore[attr-defined]
+        if failed:
+            bar.set_postfix(failed=failed, refresh=False)
+
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        result = run_sweep(
+            spec,
+            args.out,
+            backend=args.backend,
+            jobs=args.jobs,
+            address=args.address,
+            timeout_s=args.timeout_s,
+            sweep_text=args.file.read_bytes(),
+            progress=progress,
+        )
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if bar is not None:
+            bar.close()
+    ran = f"{result.n_ok} ran, {result.n_skipped} already finished"
+    if result.interrupted:
+        print(
+            f"interrupted: {ran}, {result.n_failed} failed, {result.n_not_run} not run; rerun to resume ({args.out})",
+            file=sys.stderr,
+        )
+        return 130
+    if result.n_failed:
+        print(
+            f"{result.n_failed} of {result.n_runs} runs failed ({ran}); see {args.out / spec.tables.failures}",
+            file=sys.stderr,
+        )
+        return 1
+    print(f"{result.n_runs} runs ok ({ran}); tables in {args.out}")
+    return 0

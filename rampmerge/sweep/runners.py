@@ -1,0 +1,137 @@
+"""The runner registry: what one run of a sweep *is*.
+
+A runner is a function ``run(config: dict, seed: int, out_dir: Path) -> Mapping[str, scalar]`` that writes
+its own files into ``out_dir`` and returns the run's summary row (metric name -> int, float, str, bool or
+None). The sweep writes the run's ``summary.json`` marker itself, last and atomically.
+
+A runner may name two hooks, both run in the parent process before any run starts:
+
+- ``validate(config: dict) -> dict``: check one run's config and return it *resolved* (every default
+  filled in); raise :class:`~rampmerge.errors.ConfigError` for a bad value. The resolved config is what
+  gets hashed, saved and passed to ``run``. Without it the config is passed as written.
+- ``prepare(configs: list[dict]) -> None``: one-off work shared by many runs (e.g. building each distinct
+  SUMO network once, so parallel workers never race on the same cache file).
+
+Functions are named by ``"module:function"`` strings and imported lazily, so that a fresh worker process
+(spawn start method, or a Ray worker) can resolve them by import and nothing heavy is imported before it
+is needed. Adding a runner is one function in its own module plus one line in :data:`BUILTIN_RUNNERS`
+(or a call of :func:`register_runner`, e.g. from a test).
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rampmerge.errors import ConfigError
+
+_TARGET = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+
+
+@dataclass(frozen=True)
+class RunnerSpec:
+    """A registered runner: its name in sweep files and its lazily imported functions."""
+
+    name: str
+    """The name a sweep file uses (``runner = "episode"``); it is part of every run's hash."""
+    run: str
+    """``"module:function"`` of ``run(config, seed, out_dir) -> summary row``."""
+    validate: str | None = None
+    """``"module:function"`` of ``validate(config) -> resolved config`` (raises ConfigError)."""
+    prepare: str | None = None
+    """``"module:function"`` of ``prepare(resolved configs) -> None``, run once in the parent."""
+
+    def __post_init__(self) -> None:
+        for field in ("run", "validate", "prepare"):
+            value = getattr(self, field)
+            if value is not None and not _TARGET.match(value):
+                raise ConfigError(f"runner.{field}", value, "a 'module:function' string")
+
+
+def resolve_target(target: str) -> Callable[..., Any]:
+    """Import ``"module:function"`` and return the function."""
+    if not _TARGET.match(target):
+        raise ConfigError("runner", target, "a registered runner name or a 'module:function' string")
+    module_name, func_name = target.split(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ConfigError("runner", target, f"an importable module ({exc})") from None
+    func = getattr(module, func_name, None)
+    if not callable(func):
+        raise ConfigError("runner", target, f"a function defined in {module_name}")
+    return func
+
+
+# ---- the built-in ``episode`` runner: one SUMO episode (rampmerge.sim.runner.run_to_folder) ----------------
+
+
+def validate_episode(config: Mapping[str, Any]) -> dict[str, Any]:
+    """Resolve an :class:`~rampmerge.config.ExperimentConfig` mapping (unknown keys and bad values raise)."""
+    from rampmerge.config import config_from_dict
+
+    return config_from_dict(dict(config)).to_dict()
+
+
+def prepare_episode(configs: list[dict[str, Any]]) -> None:
+    """Build every distinct network once, in the parent, before parallel workers look for it."""
+    from rampmerge.config import config_from_dict
+    from rampmerge.sim.loop import resolve_net
+
+    seen: set[str] = set()
+    for config in configs:
+        experiment = config_from_dict(config)
+        key = repr((experiment.geometry, experiment.net_file))
+        if key not in seen:
+            seen.add(key)
+            resolve_net(experiment)
+
+
+def run_episode(config: Mapping[str, Any], seed: int, out_dir: Path) -> dict[str, Any]:
+    """One headless SUMO episode; writes the episode's tables into ``out_dir`` (see ``rampmerge run``)."""
+    from rampmerge.config import config_from_dict
+    from rampmerge.sim.runner import run_to_folder
+
+    return run_to_folder(config_from_dict(dict(config)), seed, out_dir)
+
+
+#: Runners known by name. Later kinds of runs (coupled V2X + SUMO episode, PPO training, policy evaluation)
+#: add one line each, pointing at a function in their own module.
+BUILTIN_RUNNERS: dict[str, RunnerSpec] = {
+    "episode": RunnerSpec(
+        name="episode",
+        run="rampmerge.sweep.runners:run_episode",
+        validate="rampmerge.sweep.runners:validate_episode",
+        prepare="rampmerge.sweep.runners:prepare_episode",
+    ),
+}
+
+_registered: dict[str, RunnerSpec] = {}
+
+
+def register_runner(spec: RunnerSpec) -> RunnerSpec:
+    """Make ``spec`` available by name in this process (its functions are still resolved by import in the
+    workers, so they must live in an importable module)."""
+    if spec.name in BUILTIN_RUNNERS:
+        raise ConfigError("runner", spec.name, "a name not taken by a built-in runner")
+    _registered[spec.name] = spec
+    return spec
+
+
+def runner_names() -> list[str]:
+    return sorted({*BUILTIN_RUNNERS, *_registered})
+
+
+def get_runner(name: str) -> RunnerSpec:
+    """The runner a sweep file names: a registered name, or an unregistered ``"module:function"`` (no hooks)."""
+    if name in BUILTIN_RUNNERS:
+        return BUILTIN_RUNNERS[name]
+    if name in _registered:
+        return _registered[name]
+    if _TARGET.match(name):
+        return RunnerSpec(name=name, run=name)
+    raise ConfigError("runner", name, "one of " + ", ".join(runner_names()) + ", or a 'module:function' string")

@@ -1,0 +1,201 @@
+"""The whole sweep: plan and validate every run, skip finished ones, execute the rest, write the tables.
+
+Nothing is written and no process is started until every run's config has been validated. The output
+folder holds ``runs/<run_id>/`` (one per run), the merged tables, a copy of the sweep file
+(``sweep.toml``) and ``manifest.json``; a lock file keeps two sweeps from writing into it at once.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import logging
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from rampmerge.errors import ConfigError
+from rampmerge.sweep.execute import RunOutcome, read_summary, run_dir, run_local, run_ray, usable_cores
+from rampmerge.sweep.runners import get_runner
+from rampmerge.sweep.spec import RunPlan, SweepSpec, plan_runs, prepare_runs
+from rampmerge.sweep.tables import all_versions, git_commit, utc_now, write_manifest, write_tables
+
+log = logging.getLogger(__name__)
+
+Backend = Literal["local", "ray"]
+LOCK_FILE = ".sweep.lock"
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Counts of one invocation (the tables hold the results)."""
+
+    out: Path
+    n_runs: int
+    n_skipped: int
+    """Runs already finished by an earlier invocation."""
+    n_ok: int
+    n_failed: int
+    interrupted: bool
+    failures: tuple[RunOutcome, ...] = field(default=())
+
+    @property
+    def n_not_run(self) -> int:
+        return self.n_runs - self.n_skipped - self.n_ok - self.n_failed
+
+
+@contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    with open(out / LOCK_FILE, "w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ConfigError("--out", str(out), "a folder no other running sweep is writing to") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: Path,
+    *,
+    backend: Backend = "local",
+    jobs: int | None = None,
+    address: str | None = None,
+    timeout_s: float | None = None,
+    sweep_text: bytes | None = None,
+    progress: Callable[[RunOutcome | None, int, int], None] | None = None,
+) -> SweepResult:
+    """Run (or resume) a sweep into ``out``.
+
+    ``jobs``: parallel runs (local default: the number of cores; Ray default: the cluster's CPUs).
+    ``timeout_s`` overrides the sweep file's. ``progress(outcome, done, total)`` is called once with
+    ``outcome=None`` after the finished runs are counted, then after each run. A Ctrl-C stops the
+    workers, writes the tables of the whole results so far, and returns ``interrupted=True``.
+    """
+    if backend not in ("local", "ray"):
+        raise ConfigError("--backend", backend, "local or ray")
+    if jobs is not None and jobs < 1:
+        raise ConfigError("--jobs", jobs, "an integer >= 1")
+    if timeout_s is not None and not timeout_s > 0:
+        raise ConfigError("--timeout-s", timeout_s, "a number of seconds > 0")
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out", str(out), "a folder (it exists as a file)")
+    plans = plan_runs(spec)  # every run validated before anything is written
+    runner = get_runner(spec.runner)
+    timeout = timeout_s if timeout_s is not None else spec.timeout_s
+    out.mkdir(parents=True, exist_ok=True)
+    with _locked(out):
+        return _run_locked(spec, out, plans, runner.run, backend, jobs, address, timeout, sweep_text, progress)
+
+
+def _run_locked(
+    spec: SweepSpec,
+    out: Path,
+    plans: list[RunPlan],
+    run_target: str,
+    backend: Backend,
+    jobs: int | None,
+    address: str | None,
+    timeout: float | None,
+    sweep_text: bytes | None,
+    progress: Callable[[RunOutcome | None, int, int], None] | None,
+) -> SweepResult:
+    from rampmerge.sim.outputs import atomic_write_text
+
+    started = utc_now()
+    if sweep_text is not None:
+        atomic_write_text(out / "sweep.toml", sweep_text.decode("utf-8"))
+    finished: dict[str, tuple[RunPlan, dict[str, Any]]] = {}
+    todo = []
+    for plan in plans:
+        record = read_summary(run_dir(out, plan), plan)
+        if record is None:
+            todo.append(plan)
+        else:
+            finished[plan.run_id] = (plan, record)
+    n_skipped = len(finished)
+    log.info("%d runs: %d already finished, %d to run", len(plans), n_skipped, len(todo))
+    failures: list[RunOutcome] = []
+    n_ok = 0
+    if progress:
+        progress(None, n_skipped, len(plans))
+
+    def on_done(outcome: RunOutcome) -> None:
+        nonlocal n_ok
+        if outcome.status == "ok":
+            record = read_summary(run_dir(out, outcome.plan), outcome.plan)
+            if record is None:  # cannot normally happen: the worker wrote it before reporting success
+                outcome = RunOutcome(outcome.plan, "failed", "crash", "summary.json missing after the run")
+            else:
+                finished[outcome.plan.run_id] = (outcome.plan, record)
+                n_ok += 1
+        if outcome.status == "failed":
+            failures.append(outcome)
+            log.warning(
+                "run %s (cell %d, seed %d) failed: %s",
+                outcome.plan.run_id,
+                outcome.plan.cell_id,
+                outcome.plan.seed,
+                outcome.error,
+            )
+        if progress:
+            progress(outcome, n_skipped + n_ok + len(failures), len(plans))
+
+    interrupted = False
+    try:
+        if todo:
+            prepare_runs(spec, todo)
+            if backend == "ray":
+                run_ray(todo, out, run_target, jobs, timeout, address, on_done)
+            else:
+                run_local(todo, out, run_target, jobs or usable_cores(), timeout, on_done)
+    except KeyboardInterrupt:
+        interrupted = True
+        log.warning("interrupted: stopped the running workers; their runs are redone on the next invocation")
+    failed_ids = {f.plan.run_id for f in failures}
+    for plan in todo:  # a worker may have written its marker just before the interruption: a whole result
+        if plan.run_id not in finished and plan.run_id not in failed_ids:
+            record = read_summary(run_dir(out, plan), plan)
+            if record is not None:
+                finished[plan.run_id] = (plan, record)
+                n_ok += 1
+    in_order = [finished[p.run_id] for p in plans if p.run_id in finished]
+    write_tables(spec, out, plans, in_order, [(f.plan, f.kind or "error", f.error) for f in failures])
+    result = SweepResult(out, len(plans), n_skipped, n_ok, len(failures), interrupted, tuple(failures))
+    write_manifest(
+        out / "manifest.json",
+        {
+            "sweep_file": spec.source,
+            "sweep_sha256": spec.sha256,
+            "base_file": spec.base_file,
+            "base_sha256": spec.base_sha256,
+            "description": spec.description,
+            "runner": spec.runner,
+            "backend": backend,
+            "jobs": jobs if jobs is not None or backend == "ray" else usable_cores(),
+            "address": address,
+            "timeout_s": timeout,
+            "versions": all_versions(backend),
+            "git": git_commit(Path(__file__).resolve().parent),
+            "started_at": started,
+            "finished_at": utc_now(),
+            "interrupted": interrupted,
+            "runs": {
+                "planned": len(plans),
+                "skipped_finished": n_skipped,
+                "ok": n_ok,
+                "failed": len(failures),
+                "not_run": result.n_not_run,
+            },
+            "tables": {
+                "runs": spec.tables.runs,
+                "aggregate": spec.tables.aggregate,
+                "failures": spec.tables.failures,
+            },
+        },
+    )
+    return result

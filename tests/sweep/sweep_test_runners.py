@@ -1,0 +1,47 @@
+"""Cheap test-only runners (SUMO is not the point of these tests), resolved by import in the workers."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+from typing import Any
+
+from rampmerge.errors import ConfigError
+from rampmerge.sweep.runners import RunnerSpec, register_runner
+
+DEFAULTS: dict[str, Any] = {"x": 1.0, "fail_seed": -1, "fail_how": "raise", "sleep_s": 0.0}
+FAIL_HOWS = ("raise", "kill", "hang")
+
+
+def validate_toy(config: dict[str, Any]) -> dict[str, Any]:
+    for key in config:
+        if key not in DEFAULTS:
+            raise ConfigError(key, config[key], "one of the known fields: " + ", ".join(sorted(DEFAULTS)))
+    resolved = {**DEFAULTS, **config}
+    if not isinstance(resolved["x"], (int, float)) or resolved["x"] < 0:
+        raise ConfigError("x", resolved["x"], ">= 0")
+    if resolved["fail_how"] not in FAIL_HOWS:
+        raise ConfigError("fail_how", resolved["fail_how"], "one of " + ", ".join(FAIL_HOWS))
+    resolved["x"] = float(resolved["x"])
+    return resolved
+
+
+def run_toy(config: dict[str, Any], seed: int, out_dir: Path) -> dict[str, Any]:
+    config = {**DEFAULTS, **config}
+    time.sleep(config["sleep_s"])
+    if seed == config["fail_seed"]:
+        if config["fail_how"] == "kill":  # a real process death, as a SUMO segfault would be
+            os.kill(os.getpid(), signal.SIGKILL)
+        if config["fail_how"] == "hang":
+            time.sleep(600)
+        raise RuntimeError(f"toy failure for seed {seed}")
+    (out_dir / "toy.txt").write_text(f"{config['x']} {seed}\n")
+    return {"seed": seed, "value": config["x"] * seed + 0.1, "count": seed, "label": "toy"}
+
+
+def register() -> None:
+    register_runner(
+        RunnerSpec(name="toy", run="sweep_test_runners:run_toy", validate="sweep_test_runners:validate_toy")
+    )
