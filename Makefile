@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.setup-stamp
 SEED   ?= 1
 QUICK  ?=
 
-.PHONY: setup demo test lint format nets bench fig-aor fig-peor experiments demo-sweep clean
+.PHONY: setup demo test lint format nets bench fig-aor fig-peor fig-coupled experiments demo-sweep clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -44,9 +44,11 @@ fig-peor: $(STAMP)  ## PEOR vs position-error threshold -> results/fig-peor/
 	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric peor --out results/fig-peor $(if $(QUICK),--quick)
 
 SWEEP_FLAGS ?=
-experiments: $(STAMP)  ## every sweep in experiments/*.toml -> results/<name>/ (QUICK=1: the *_quick variants)
-	@set -e; for f in $(if $(QUICK),$(wildcard experiments/*_quick.toml),$(filter-out %_quick.toml,$(wildcard experiments/*.toml))); do \
-	  $(BIN)/rampmerge sweep $$f --out results/$$(basename $$f .toml) $(SWEEP_FLAGS); done
+fig-coupled: $(STAMP)  ## V2X-coupled merge: perfect vs SB-SPS vs ESB-SPS -> results/fig-coupled/ (tables + PNG)
+	$(BIN)/rampmerge sweep experiments/fig_coupled$(if $(QUICK),_quick).toml --out results/fig-coupled$(if $(QUICK),-quick) $(SWEEP_FLAGS)
+	$(BIN)/python experiments/coupled/fig_coupled.py results/fig-coupled$(if $(QUICK),-quick)
+
+experiments: demo-sweep fig-aor fig-peor fig-coupled  ## every paper experiment (QUICK=1: reduced seeds and durations)
 
 demo-sweep: $(STAMP)  ## density x seeds sweep of the episode runner -> results/demo_sweep[_quick]/
 	$(BIN)/rampmerge sweep experiments/demo_sweep$(if $(QUICK),_quick).toml --out results/demo_sweep$(if $(QUICK),_quick) $(SWEEP_FLAGS)

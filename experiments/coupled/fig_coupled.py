@@ -1,0 +1,134 @@
+"""Tables and figure of the V2X-coupled merge experiment, from a finished sweep folder.
+
+    python experiments/coupled/fig_coupled.py results/fig-coupled
+
+Reads ``runs.csv`` of ``experiments/fig_coupled.toml`` (or its quick variant) and writes, into the same folder:
+- ``coupled_table.csv``: per cell (beliefs mode, interferers, correction, safety net) and metric: n, mean,
+  95% t-CI (``ci95_low``, ``ci95_high``);
+- ``coupled_paired.csv``: paired enhanced-minus-standard differences (same seed, same other settings: common
+  random numbers) per enhanced variant, cell and metric, with 95% t-CIs;
+- ``fig_coupled.png``: collisions, minimum time-to-collision, AOR and PEOR against the number of interferers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from rampmerge.sim.outputs import write_csv
+from rampmerge.sweep.stats import describe
+
+CELL = ["beliefs.mode", "beliefs.interferers", "beliefs.correction", "sim.safety_net"]
+METRICS = [
+    "collisions",
+    "emergency_brakes",
+    "min_time_gap_s",
+    "min_ttc_s",
+    "mainline_mean_speed_mps",
+    "throughput_veh_per_h",
+    "merges",
+    "objective_sum_accel_sq",
+    "objective_sum_abs_jerk",
+    "objective_sum_abs_yaw_rate",
+    "objective_total",
+    "mean_aoi_ms",
+]
+PAPER_AOR = "aor_100ms_100m"
+PAPER_PEOR = "peor_2m_100m"
+
+
+def metric_names(runs: pd.DataFrame) -> list[str]:
+    belief = [c for c in runs.columns if c.startswith(("aor_", "peor_"))]
+    return [m for m in METRICS if m in runs.columns] + belief
+
+
+def cell_table(runs: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for key, group in runs.groupby(CELL, sort=True):
+        for metric in metric_names(runs):
+            stats = describe(group[metric].dropna().astype(float).tolist())
+            rows.append({**dict(zip(CELL, key, strict=True)), "metric": metric, **stats})
+    return pd.DataFrame(rows)
+
+
+def paired_table(runs: pd.DataFrame) -> pd.DataFrame:
+    others = [c for c in CELL if c != "beliefs.mode"] + ["seed"]
+    standard = runs[runs["beliefs.mode"] == "v2x-standard"].set_index(others)
+    rows = []
+    for variant in ("v2x-enhanced", "v2x-enhanced-resource"):
+        enhanced = runs[runs["beliefs.mode"] == variant].set_index(others)
+        common = enhanced.index.intersection(standard.index)
+        if common.empty:
+            continue
+        for metric in metric_names(runs):
+            diff = (enhanced.loc[common, metric] - standard.loc[common, metric]).rename("diff").reset_index()
+            for key, group in diff.groupby(others[:-1], sort=True):
+                stats = describe(group["diff"].dropna().astype(float).tolist())
+                rows.append({"variant": variant, **dict(zip(others[:-1], key, strict=True)), "metric": metric, **stats})
+    return pd.DataFrame(rows)
+
+
+def plot(table: pd.DataFrame, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [
+        ("collisions", False, "collisions (safety net off)"),
+        ("min_ttc_s", True, "min time-to-collision [s] (safety net on)"),
+        (PAPER_AOR, True, "AOR(100 ms, 100 m)"),
+        (PAPER_PEOR, True, "PEOR(2 m, 100 m)"),
+    ]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6))
+    for ax, (metric, net, title) in zip(axes, panels, strict=True):
+        sub = table[(table["metric"] == metric) & (table["sim.safety_net"] == net)]
+        for (mode, correction), g in sub.groupby(["beliefs.mode", "beliefs.correction"], sort=True):
+            if mode == "perfect" and correction != "dead-reckoning":
+                continue
+            g = g.sort_values("beliefs.interferers")
+            label = mode if mode == "perfect" else f"{mode.removeprefix('v2x-')} ({correction})"
+            style = "--" if correction == "none" else "-"
+            ax.errorbar(
+                g["beliefs.interferers"], g["mean"], yerr=g["ci95_half_width"].fillna(0.0),
+                fmt=style, marker="o", capsize=3, label=label,
+            )  # fmt: skip
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("interference vehicles")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep_dir", type=Path, help="folder of a finished fig_coupled sweep")
+    args = parser.parse_args()
+    runs_csv = args.sweep_dir / "runs.csv"
+    if not runs_csv.is_file():
+        print(
+            f"error: sweep_dir: {runs_csv} does not exist; allowed: the --out folder of a finished sweep",
+            file=sys.stderr,
+        )
+        return 2
+    runs = pd.read_csv(runs_csv)
+    table = cell_table(runs)
+    write_csv(args.sweep_dir / "coupled_table.csv", table)
+    paired = paired_table(runs)
+    write_csv(args.sweep_dir / "coupled_paired.csv", paired)
+    plot(table, args.sweep_dir / "fig_coupled.png")
+    compact = table[table["metric"].isin(["collisions", "min_ttc_s", PAPER_AOR, PAPER_PEOR])]
+    print(compact.pivot_table(index=CELL, columns="metric", values="mean").round(3).to_string())
+    print(f"wrote {args.sweep_dir}/coupled_table.csv, coupled_paired.csv, fig_coupled.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

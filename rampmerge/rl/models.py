@@ -1,0 +1,94 @@
+"""Actor (Beta policy) and critic networks as TorchRL modules.
+
+Actor: MLP(observation) -> 4 numbers -> concentration1 = softplus(out[:2]) + 1, concentration0 =
+softplus(out[2:]) + 1 (one Beta per action entry: a, delta). The paper prints sf(k + 1); softplus(k) + 1
+keeps both concentrations above 1 (a unimodal density) and is what the authors' code does. The Betas are
+scaled to [a_min, a_max] x [delta_min, delta_max] by :class:`~rampmerge.rl.distributions.ScaledBeta`;
+the actor writes ``action`` (physical units: m/s^2, rad) and ``sample_log_prob``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import torch
+from tensordict.nn import InteractionType, TensorDictModule
+from torch import nn
+from torchrl.modules import ProbabilisticActor, ValueOperator
+
+from rampmerge.control.mdp import OBS_DIM
+from rampmerge.rl.distributions import ScaledBeta
+
+OBS_KEY = "observation"
+ACTION_KEY = "action"
+LOG_PROB_KEY = "sample_log_prob"
+VALUE_KEY = "state_value"
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """Sizes and action bounds of the networks."""
+
+    obs_dim: int = OBS_DIM
+    hidden: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of both MLPs (tanh activations)."""
+    accel_min_mps2: float = -3.0
+    accel_max_mps2: float = 3.0
+    steer_max_deg: float = 15.0
+
+    @property
+    def action_low(self) -> list[float]:
+        return [self.accel_min_mps2, -math.radians(self.steer_max_deg)]
+
+    @property
+    def action_high(self) -> list[float]:
+        return [self.accel_max_mps2, math.radians(self.steer_max_deg)]
+
+
+def mlp(sizes: list[int]) -> nn.Sequential:
+    """Linear layers with tanh between them (none after the last), orthogonal init as in CleanRL."""
+    layers: list[nn.Module] = []
+    for i, (a, b) in enumerate(itertools.pairwise(sizes)):
+        linear = nn.Linear(a, b)
+        last = i == len(sizes) - 2
+        nn.init.orthogonal_(linear.weight, gain=0.01 if last else math.sqrt(2.0))
+        nn.init.zeros_(linear.bias)
+        layers.append(linear)
+        if not last:
+            layers.append(nn.Tanh())
+    return nn.Sequential(*layers)
+
+
+class BetaHead(nn.Module):
+    """observation -> (concentration1, concentration0), each softplus(.) + 1, shape [..., 2]."""
+
+    def __init__(self, cfg: NetworkConfig) -> None:
+        super().__init__()
+        self.net = mlp([cfg.obs_dim, *cfg.hidden, 4])
+
+    def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        out = self.net(observation)
+        c = nn.functional.softplus(out) + 1.0
+        return c[..., :2], c[..., 2:]
+
+
+def build_actor(cfg: NetworkConfig) -> ProbabilisticActor:
+    module = TensorDictModule(BetaHead(cfg), in_keys=[OBS_KEY], out_keys=["concentration1", "concentration0"])
+    return ProbabilisticActor(
+        module,
+        in_keys=["concentration1", "concentration0"],
+        out_keys=[ACTION_KEY],
+        distribution_class=ScaledBeta,
+        distribution_kwargs={"low": torch.tensor(cfg.action_low), "high": torch.tensor(cfg.action_high)},
+        return_log_prob=True,
+        log_prob_key=LOG_PROB_KEY,
+        default_interaction_type=InteractionType.DETERMINISTIC,
+    )
+
+
+def build_critic(cfg: NetworkConfig) -> ValueOperator:
+    net = mlp([cfg.obs_dim, *cfg.hidden, 1])
+    nn.init.orthogonal_(net[-1].weight, gain=1.0)
+    return ValueOperator(net, in_keys=[OBS_KEY], out_keys=[VALUE_KEY])

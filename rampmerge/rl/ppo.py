@@ -1,0 +1,332 @@
+"""PPO on TorchRL for the multi-agent merge: hyperparameters, rollout, update, checkpoints, progress CSV.
+
+Reads top to bottom: :class:`PPOConfig` -> :func:`collect` (rollout on a :class:`~rampmerge.rl.protocol.MergeEnv`)
+-> :func:`~rampmerge.rl.advantage.flatten_valid` + GAE -> :meth:`PPOTrainer.update` (ClipPPOLoss over
+minibatches drawn without replacement from a replay buffer, Adam) -> :meth:`PPOTrainer.save`.
+
+Why no TorchRL collector: the environment exposes a variable set of agents as slots with a validity mask
+and lives in numpy (SUMO or the kinematic test bed); :func:`collect` is the collector for that protocol,
+and everything after it (GAE, loss, buffer, optimiser) is TorchRL's.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.objectives import ClipPPOLoss
+
+from rampmerge.config_io import require
+from rampmerge.rl.advantage import compute_advantages, flatten_valid, make_gae
+from rampmerge.rl.models import LOG_PROB_KEY, OBS_KEY, NetworkConfig, build_actor, build_critic
+from rampmerge.rl.protocol import MergeEnv
+
+log = logging.getLogger(__name__)
+
+CHECKPOINT_NAME = "checkpoint.pt"
+PROGRESS_NAME = "progress.csv"
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyperparameters. Defaults from the authors' public code unless marked as a deviation."""
+
+    gamma: float = 0.99
+    """Discount (authors: 0.99)."""
+    gae_lambda: float = 0.95
+    """GAE lambda. Deviation: the paper uses the discounted return minus V (lambda = 1); 0.95 lowers variance."""
+    clip_epsilon: float = 0.2
+    """PPO clip (authors: 0.2)."""
+    frames_per_batch: int = 8000
+    """Valid transitions collected per update (authors: ~8000)."""
+    minibatch_size: int = 256
+    """Minibatch size (authors: 256)."""
+    epochs: int = 10
+    """Passes over the batch per update (the paper's N updates per buffer; CleanRL's 10)."""
+    lr: float = 5e-5
+    """Adam learning rate for actor and critic (authors: 5e-5)."""
+    max_grad_norm: float = 0.5
+    """Gradient-norm clip (CleanRL's 0.5)."""
+    normalize_advantage: bool = True
+    """Deviation: per-minibatch advantage normalisation (not in the paper)."""
+    entropy_coeff: float = 1e-3
+    """Deviation: small entropy bonus (the paper has none); 0 disables it."""
+    critic_coeff: float = 0.5
+    reward_scale: float = 0.01
+    """Deviation: rewards are multiplied by this for learning (returns of order -800 .. 150 would otherwise
+    make the value loss dominate the clipped gradient); logged episode rewards stay unscaled."""
+    """Weight of the value loss (squared error, the paper's Loss_V)."""
+    iterations: int = 100
+    """Updates per training run."""
+    seed: int = 0
+    """Root seed: torch's generator and the environment's episode seeds derive from it."""
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+
+    def __post_init__(self) -> None:
+        require(0 < self.gamma <= 1, "ppo.gamma", self.gamma, "0 < gamma <= 1")
+        require(0 <= self.gae_lambda <= 1, "ppo.gae_lambda", self.gae_lambda, "0 .. 1")
+        require(self.clip_epsilon > 0, "ppo.clip_epsilon", self.clip_epsilon, "> 0")
+        require(self.frames_per_batch >= 1, "ppo.frames_per_batch", self.frames_per_batch, ">= 1")
+        require(self.minibatch_size >= 1, "ppo.minibatch_size", self.minibatch_size, ">= 1")
+        require(self.epochs >= 1, "ppo.epochs", self.epochs, ">= 1")
+        require(self.lr > 0, "ppo.lr", self.lr, "> 0")
+        require(self.entropy_coeff >= 0, "ppo.entropy_coeff", self.entropy_coeff, ">= 0")
+        require(self.reward_scale > 0, "ppo.reward_scale", self.reward_scale, "> 0")
+        require(self.iterations >= 0, "ppo.iterations", self.iterations, ">= 0")
+
+
+@dataclass
+class Rollout:
+    """Slot-major arrays of one collection ([T, S, ...]) and the per-vehicle outcomes that finished in it."""
+
+    arrays: dict[str, np.ndarray]
+    valid: np.ndarray
+    episode_returns: list[float]
+    outcomes: list[str]
+    env_steps: int
+    wall_s: float
+
+
+class _EnvCursor:
+    """The environment plus where its episode stream stands (so a run can resume)."""
+
+    def __init__(self, env: MergeEnv, seed: int, episode: int = 0) -> None:
+        self.env = env
+        self.seed = seed
+        self.episode = episode
+        self.obs, self.valid = env.reset(self.episode_seed())
+        self.returns = np.zeros(env.n_slots)
+
+    def episode_seed(self) -> int:
+        # Distinct, reproducible episode seeds from the root seed (never the held-out evaluation seeds).
+        return int(np.random.SeedSequence([self.seed, self.episode]).generate_state(1)[0])
+
+    def next_episode(self) -> None:
+        self.episode += 1
+        self.obs, self.valid = self.env.reset(self.episode_seed())
+        self.returns[:] = 0.0
+
+
+@torch.no_grad()
+def collect(actor: torch.nn.Module, cursor: _EnvCursor, frames: int) -> Rollout:
+    """Run the stochastic policy until ``frames`` valid transitions are collected."""
+    env = cursor.env
+    keys = ("observation", "action", "sample_log_prob", "reward", "next_observation", "terminated", "truncated")
+    buf: dict[str, list[np.ndarray]] = {k: [] for k in keys}
+    valid_rows: list[np.ndarray] = []
+    returns: list[float] = []
+    outcomes: list[str] = []
+    n = 0
+    steps = 0
+    start = time.perf_counter()
+    while n < frames:
+        obs, valid = cursor.obs, cursor.valid
+        if not valid.any():  # nothing to control in this episode state: move on
+            cursor.next_episode()
+            continue
+        td = TensorDict({OBS_KEY: torch.as_tensor(obs, dtype=torch.float32)}, batch_size=[env.n_slots])
+        with set_exploration_type(ExplorationType.RANDOM):
+            td = actor(td)
+        action = td["action"].numpy().astype(np.float64)
+        res = env.step(action)
+        steps += 1
+        buf["observation"].append(obs)
+        buf["action"].append(action)
+        buf["sample_log_prob"].append(td[LOG_PROB_KEY].numpy())
+        buf["reward"].append(np.where(valid, res.reward, 0.0))
+        buf["next_observation"].append(res.next_obs)
+        buf["terminated"].append(res.terminated & valid)
+        buf["truncated"].append(res.truncated & valid)
+        valid_rows.append(valid.copy())
+        n += int(valid.sum())
+        cursor.returns += np.where(valid, res.reward, 0.0)
+        finished = valid & (res.terminated | res.truncated)
+        for i in np.nonzero(finished)[0]:
+            returns.append(float(cursor.returns[i]))
+            outcomes.append(res.outcome[i] or "timeout")
+            cursor.returns[i] = 0.0
+        if res.episode_over:
+            cursor.next_episode()
+        else:
+            cursor.obs, cursor.valid = res.obs, res.valid
+    arrays = {k: np.stack(v) for k, v in buf.items()}
+    return Rollout(arrays, np.stack(valid_rows), returns, outcomes, steps, time.perf_counter() - start)
+
+
+class PPOTrainer:
+    """Actor, critic, GAE, ClipPPOLoss and Adam for one training run on ``env``."""
+
+    def __init__(self, env: MergeEnv, cfg: PPOConfig) -> None:
+        self.cfg = cfg
+        torch.manual_seed(cfg.seed)
+        self.actor = build_actor(cfg.network)
+        self.critic = build_critic(cfg.network)
+        self.gae = make_gae(self.critic, cfg.gamma, cfg.gae_lambda)
+        self.loss = ClipPPOLoss(
+            self.actor,
+            self.critic,
+            clip_epsilon=cfg.clip_epsilon,
+            entropy_bonus=cfg.entropy_coeff > 0,
+            entropy_coeff=cfg.entropy_coeff,
+            critic_coeff=cfg.critic_coeff,
+            loss_critic_type="l2",
+            normalize_advantage=cfg.normalize_advantage,
+        )
+        self.loss.set_keys(
+            advantage="advantage",
+            value_target="value_target",
+            value="state_value",
+            sample_log_prob=LOG_PROB_KEY,
+            action="action",
+            reward="reward",
+            done="done",
+            terminated="terminated",
+        )
+        self.optim = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        self.iteration = 0
+        self.env_steps = 0
+        self.cursor = _EnvCursor(env, cfg.seed)
+
+    # -- one iteration -----------------------------------------------------------------------------------
+    def update(self, flat: TensorDict) -> dict[str, float]:
+        """Epochs of minibatch ClipPPOLoss steps on a flat batch that already carries advantages."""
+        cfg = self.cfg
+        n = flat.batch_size[0]
+        buffer = ReplayBuffer(
+            storage=LazyTensorStorage(n),
+            sampler=SamplerWithoutReplacement(),
+            batch_size=min(cfg.minibatch_size, n),
+        )
+        buffer.extend(flat.exclude("slot", "step"))
+        stats: dict[str, list[float]] = {}
+        for _ in range(cfg.epochs):
+            for _ in range(max(n // cfg.minibatch_size, 1)):
+                batch = buffer.sample()
+                out = self.loss(batch)
+                total = out["loss_objective"] + out["loss_critic"]
+                if "loss_entropy" in out.keys(include_nested=False):
+                    total = total + out["loss_entropy"]
+                self.optim.zero_grad()
+                total.backward()
+                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), cfg.max_grad_norm)
+                self.optim.step()
+                for key in ("loss_objective", "loss_critic", "entropy", "kl_approx", "clip_fraction"):
+                    if key in out.keys(include_nested=False):
+                        stats.setdefault(key, []).append(float(out[key].detach()))
+        with torch.no_grad():
+            target = flat["value_target"].squeeze(-1)
+            value = self.critic(flat.select(OBS_KEY).clone())["state_value"].squeeze(-1)
+            ev = 1.0 - torch.var(target - value) / (torch.var(target) + 1e-8)
+        return {
+            "policy_loss": float(np.mean(stats.get("loss_objective", [np.nan]))),
+            "value_loss": float(np.mean(stats.get("loss_critic", [np.nan]))),
+            "entropy": float(np.mean(stats.get("entropy", [np.nan]))),
+            "approx_kl": float(np.mean(stats.get("kl_approx", [np.nan]))),
+            "clip_fraction": float(np.mean(stats.get("clip_fraction", [np.nan]))),
+            "explained_variance": float(ev),
+        }
+
+    def iterate(self) -> dict[str, float]:
+        """Collect, compute per-agent GAE on the valid entries, update; the iteration's metrics."""
+        start = time.perf_counter()
+        rollout = collect(self.actor, self.cursor, self.cfg.frames_per_batch)
+        arrays = dict(rollout.arrays, reward=rollout.arrays["reward"] * self.cfg.reward_scale)
+        flat = compute_advantages(flatten_valid(arrays, rollout.valid), self.gae)
+        metrics = self.update(flat)
+        self.iteration += 1
+        n = int(flat.batch_size[0])
+        self.env_steps += n
+        outcomes = rollout.outcomes
+        count = max(len(outcomes), 1)
+        row = {
+            "iteration": float(self.iteration),
+            "env_steps": float(self.env_steps),
+            "transitions": float(n),
+            "episodes": float(len(outcomes)),
+            "mean_episode_reward": float(np.mean(rollout.episode_returns)) if rollout.episode_returns else np.nan,
+            "success_rate": outcomes.count("success") / count,
+            "collision_rate": outcomes.count("collision") / count,
+            "road_edge_rate": outcomes.count("road_edge") / count,
+            "timeout_rate": outcomes.count("timeout") / count,
+            "env_steps_per_s": rollout.env_steps / max(rollout.wall_s, 1e-9),
+            **metrics,
+            "wall_s": time.perf_counter() - start,
+        }
+        log.info("iteration %d: %s", self.iteration, row)
+        return row
+
+    # -- checkpoints ---------------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, object]:
+        return {
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "optimizer": self.optim.state_dict(),
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+            "episode": self.cursor.episode,
+            "torch_rng": torch.get_rng_state(),
+        }
+
+    def save(self, path: str | Path) -> None:
+        torch.save(self.state_dict(), Path(path))
+
+    def load(self, path: str | Path) -> None:
+        """Resume: weights, optimiser, counters and torch's generator (episodes restart at the saved counter)."""
+        state = torch.load(Path(path), weights_only=True)
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.optim.load_state_dict(state["optimizer"])
+        self.iteration = int(state["iteration"])
+        self.env_steps = int(state["env_steps"])
+        torch.set_rng_state(state["torch_rng"])
+        self.cursor.episode = int(state["episode"])
+        self.cursor.next_episode()
+
+
+def train(
+    env_factory: Callable[[], MergeEnv],
+    cfg: PPOConfig,
+    out_dir: str | Path,
+    resume: bool = True,
+    on_iteration: Callable[[dict[str, float]], None] | None = None,
+) -> PPOTrainer:
+    """Train for ``cfg.iterations`` updates, appending to ``progress.csv`` and saving ``checkpoint.pt`` each time.
+
+    With ``resume`` and an existing checkpoint in ``out_dir``, continues from it (the CSV is appended).
+    ``on_iteration`` receives each row (the CLI drives its progress bar from it).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    trainer = PPOTrainer(env_factory(), cfg)
+    ckpt = out / CHECKPOINT_NAME
+    if resume and ckpt.is_file():
+        trainer.load(ckpt)
+        log.info("resumed from %s at iteration %d", ckpt, trainer.iteration)
+    progress = out / PROGRESS_NAME
+    while trainer.iteration < cfg.iterations:
+        row = trainer.iterate()
+        new_file = not progress.is_file()
+        with progress.open("a", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(row))
+            if new_file:
+                writer.writeheader()
+            writer.writerow(row)
+        trainer.save(ckpt)
+        if on_iteration is not None:
+            on_iteration(row)
+    return trainer
+
+
+def config_dict(cfg: PPOConfig) -> dict[str, object]:
+    """Plain dict of the hyperparameters (for the resolved-config sidecar)."""
+    return asdict(cfg)

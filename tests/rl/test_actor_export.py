@@ -1,0 +1,45 @@
+"""Beta actor: samples inside the box, finite log-probs, deterministic = mean; numpy export matches to 1e-6."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from rampmerge.control.policy_numpy import NumpyPolicy
+from rampmerge.rl.distributions import ScaledBeta
+from rampmerge.rl.export import export_actor_npz
+from rampmerge.rl.models import NetworkConfig, build_actor
+
+
+def test_scaled_beta_support_logprob_and_mean():
+    c1 = torch.tensor([[1.0, 50.0]])
+    c0 = torch.tensor([[50.0, 1.0]])  # mass at the low end of a, at the high end of delta
+    dist = ScaledBeta(c1, c0, torch.tensor([-3.0, -0.26]), torch.tensor([3.0, 0.26]))
+    x = dist.sample((1000,))
+    assert bool((x[..., 0] > -3.0).all()) and bool((x[..., 1] < 0.26).all())
+    assert torch.isfinite(dist.log_prob(x)).all()
+    assert torch.isfinite(dist.log_prob(torch.tensor([[-3.0, 0.26]]))).all()  # even on the boundary
+    assert dist.log_prob(x).shape == (1000, 1)
+    np.testing.assert_allclose(dist.mean.numpy(), [[-3.0 + 6.0 / 51.0, -0.26 + 0.52 * 50.0 / 51.0]], rtol=1e-6)
+
+
+def test_numpy_export_matches_torch_deterministic_actions(tmp_path):
+    torch.manual_seed(7)
+    cfg = NetworkConfig()
+    actor = build_actor(cfg)
+    with torch.no_grad():  # non-trivial weights (the default init makes the last layer tiny)
+        for p in actor.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    obs = torch.randn(64, cfg.obs_dim) * 2.0
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        torch_actions = actor(TensorDict({"observation": obs}, batch_size=[64]))["action"].numpy()
+    path = export_actor_npz(actor, cfg, tmp_path / "policy.npz")
+    policy = NumpyPolicy.load(path)
+    np.testing.assert_allclose(policy.act(obs.numpy()), torch_actions, atol=1e-6, rtol=0)
+    assert np.all(np.abs(torch_actions[:, 1]) <= math.radians(15.0))
+    samples = policy.sample(obs.numpy(), np.random.default_rng(0))
+    assert np.all(samples[:, 0] > -3.0) and np.all(samples[:, 0] < 3.0)

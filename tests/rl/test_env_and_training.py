@@ -1,0 +1,73 @@
+"""The kinematic test bed honours the slot protocol; a short PPO run learns; checkpoints resume."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import torch
+
+from rampmerge.rl import ppo
+from rampmerge.rl.kinematic_env import KinematicMergeConfig, KinematicMergeEnv
+
+
+def test_env_protocol_slot_reuse_and_outcomes():
+    env = KinematicMergeEnv(KinematicMergeConfig(n_slots=2, merging_vehicles=3, main_vehicles=3))
+    obs, valid = env.reset(1)
+    assert obs.shape == (2, 9) and valid.tolist() == [True, False]
+    outcomes: list[str] = []
+    for _ in range(2000):
+        straight = np.tile([0.5, 0.0], (2, 1))  # drive straight: never merges, fails past O in the accel lane
+        res = env.step(straight)
+        assert res.next_obs.shape == (2, 9)
+        ended = res.terminated | res.truncated
+        outcomes += [o for o, e in zip(res.outcome, ended, strict=True) if e]
+        assert not (res.valid & ~np.isfinite(res.obs).all(axis=1)).any()
+        if res.episode_over:
+            break
+    assert len(outcomes) == 3  # three vehicles, two slots: one slot was reused
+    assert all(o in ("road_edge", "collision") for o in outcomes)
+
+
+def test_env_same_seed_same_episode():
+    def roll(seed):
+        env = KinematicMergeEnv(KinematicMergeConfig(main_vehicles=4))
+        out = [env.reset(seed)[0]]
+        for _ in range(20):
+            out.append(env.step(np.zeros((4, 2))).obs)
+        return np.stack(out)
+
+    np.testing.assert_array_equal(roll(5), roll(5))
+
+
+def smoke_cfg(iterations: int) -> ppo.PPOConfig:
+    return ppo.PPOConfig(frames_per_batch=600, minibatch_size=200, epochs=4, lr=3e-4, iterations=iterations, seed=0)
+
+
+def env_factory() -> KinematicMergeEnv:
+    return KinematicMergeEnv(KinematicMergeConfig(n_slots=2, merging_vehicles=2, main_vehicles=0))
+
+
+def test_training_smoke_value_loss_drops_and_reward_improves(tmp_path):
+    torch.set_num_threads(1)
+    rows: list[dict[str, float]] = []
+    ppo.train(env_factory, smoke_cfg(6), tmp_path, on_iteration=rows.append)
+    for key in ("approx_kl", "clip_fraction", "explained_variance", "entropy", "env_steps_per_s"):
+        assert all(math.isfinite(r[key]) for r in rows), key
+    assert rows[-1]["value_loss"] < 0.5 * rows[0]["value_loss"]
+    assert max(r["mean_episode_reward"] for r in rows[2:]) > rows[0]["mean_episode_reward"]
+    with (tmp_path / ppo.PROGRESS_NAME).open() as fh:
+        assert len(list(csv.DictReader(fh))) == 6
+
+
+def test_checkpoint_weights_only_and_resume(tmp_path):
+    torch.set_num_threads(1)
+    first = ppo.train(env_factory, smoke_cfg(1), tmp_path)
+    state = torch.load(tmp_path / ppo.CHECKPOINT_NAME, weights_only=True)
+    assert state["iteration"] == 1
+    resumed = ppo.train(env_factory, smoke_cfg(2), tmp_path)
+    assert resumed.iteration == 2
+    assert resumed.env_steps > first.env_steps
+    with (tmp_path / ppo.PROGRESS_NAME).open() as fh:
+        assert [r["iteration"] for r in csv.DictReader(fh)] == ["1.0", "2.0"]
