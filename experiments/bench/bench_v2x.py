@@ -42,14 +42,18 @@ def measure(n: int, rri_ms: int, sim_s: float, seed: int) -> float:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="N = 20, 50 only, 1 repeat of 1 s")
+    ap.add_argument("--repeats", type=int, default=3, help="repeats per cell (median reported)")
+    ap.add_argument("--sim-s", type=float, default=5.0, help="timed simulated seconds per repeat (N = 600: / 2.5)")
+    ap.add_argument("--sizes", default="20,50,100,200,600", help="comma-separated vehicle counts")
+    ap.add_argument("--rris", default="100,20", help="comma-separated RRIs [ms]")
     args = ap.parse_args(argv)
-    sizes = (20, 50) if args.quick else (20, 50, 100, 200, 600)
-    repeats, sim_s = (1, 1.0) if args.quick else (3, 5.0)
+    sizes = (20, 50) if args.quick else tuple(int(x) for x in args.sizes.split(","))
+    repeats, sim_s = (1, 1.0) if args.quick else (args.repeats, args.sim_s)
     print(
         f"{'N':>5} {'RRI ms':>7} {'sim s / wall s':>15} {'wall s / sim s':>15} {'ns-3 wall/sim':>14} "
         f"{'speed-up vs ns-3':>17} {'target':>8}"
     )
-    for rri in (100, 20):
+    for rri in (int(x) for x in args.rris.split(",")):
         for n in sizes:
             rate = statistics.median(
                 measure(n, rri, sim_s if n < 600 else sim_s / 2.5, seed) for seed in range(repeats)

@@ -140,15 +140,18 @@ def _aggregate(cols: dict[str, list], th_name: str) -> tuple[dict, dict]:
         for k, v in zip(summary, (scheme, itf, th, d, mean, half, n), strict=False):
             summary[k].append(v)
     wide = df.pivot_table(index=["interferers", th_name, "d_m", "seed"], columns="scheme", values="value")
-    diff = {"interferers": [], th_name: [], "d_m": [], "mean_diff": [], "ci95": [], "n": []}
-    for (itf, th, d), g in wide.groupby(level=[0, 1, 2], sort=True):
-        mean, half, n = mean_ci95((g["enhanced"] - g["standard"]).to_numpy())
-        for k, v in zip(diff, (itf, th, d, mean, half, n), strict=False):
-            diff[k].append(v)
+    diff = {"scheme": [], "interferers": [], th_name: [], "d_m": [], "mean_diff": [], "ci95": [], "n": []}
+    for scheme in (s for s in wide.columns if s != "standard"):
+        for (itf, th, d), g in wide.groupby(level=[0, 1, 2], sort=True):
+            mean, half, n = mean_ci95((g[scheme] - g["standard"]).to_numpy())
+            for k, v in zip(diff, (scheme, itf, th, d, mean, half, n), strict=False):
+                diff[k].append(v)
     return summary, diff
 
 
-def _plot(summary: dict, th_name: str, interferers: list[int], path: Path, ylabel: str) -> None:
+def _plot(
+    summary: dict, th_name: str, interferers: list[int], path: Path, ylabel: str, schemes: tuple[str, ...] = SCHEMES
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -158,9 +161,9 @@ def _plot(summary: dict, th_name: str, interferers: list[int], path: Path, ylabe
     df = pd.DataFrame(summary)
     fig, axes = plt.subplots(1, len(interferers), figsize=(4.2 * len(interferers), 3.4), sharey=True, squeeze=False)
     styles = {50: "o", 100: "s", 150: "^", 200: "d"}
-    colours = {"standard": "tab:red", "enhanced": "tab:green"}
+    colours = {"standard": "tab:red", "enhanced": "tab:green", "enhanced-resource": "tab:blue"}
     for ax, itf in zip(axes[0], interferers, strict=False):
-        for scheme in SCHEMES:
+        for scheme in schemes:
             for d in D_M:
                 g = df[(df.scheme == scheme) & (df.interferers == itf) & (df.d_m == d)].sort_values(th_name)
                 ax.errorbar(
@@ -193,6 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--duration-s", type=float, default=40.0)
     ap.add_argument("--interferers", default="0,20,40")
+    ap.add_argument(
+        "--schemes", default=",".join(SCHEMES), help="comma-separated schemes; must include standard (the reference)"
+    )
     ap.add_argument("--quick", action="store_true", help="2 seeds x 6 s: a smoke run in well under a minute")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
@@ -205,6 +211,11 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError("--interferers", args.interferers, "comma-separated integers") from None
         if not interferers or any(i < 0 or i > 500 for i in interferers):
             raise ConfigError("--interferers", args.interferers, "integers in [0, 500]")
+        schemes = tuple(x.strip() for x in args.schemes.split(",") if x.strip())
+        if "standard" not in schemes or any(
+            x not in ("standard", "enhanced", "enhanced-resource", "random") for x in schemes
+        ):
+            raise ConfigError("--schemes", args.schemes, "schemes from standard, enhanced, enhanced-resource, random")
         seeds, duration = (2, 6.0) if args.quick else (args.seeds, args.duration_s)
         if not 1 <= seeds <= 100:
             raise ConfigError("--seeds", seeds, "an integer in [1, 100]")
@@ -215,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         results = {}
         for itf in interferers:
             for seed in range(seeds):
-                for scheme in SCHEMES:
+                for scheme in schemes:
                     logger.info("run scheme=%s interferers=%d seed=%d", scheme, itf, seed)
                     results[(scheme, itf, seed)] = run_once(scheme, itf, seed, duration)
         metrics = ("aor", "peor") if args.metric == "both" else (args.metric,)
@@ -227,14 +238,14 @@ def main(argv: list[str] | None = None) -> int:
             write_text_atomic(args.out / f"{metric}.csv", csv_text(cols, fmt))
             write_text_atomic(args.out / f"{metric}_summary.csv", csv_text(summary, fmt))
             write_text_atomic(args.out / f"{metric}_diff.csv", csv_text(diff, fmt))
-            _plot(summary, th_name, interferers, args.out / f"{metric}.png", metric.upper())
+            _plot(summary, th_name, interferers, args.out / f"{metric}.png", metric.upper(), schemes)
         cfg = {
             "seeds": seeds,
             "duration_s": duration,
             "interferers": interferers,
             "scenario": to_mapping(replace(MergeScenarioConfig(), duration_s=duration)),
             "mac": to_mapping(MacConfig(scheme="standard", rri_ms=20)),
-            "schemes": list(SCHEMES),
+            "schemes": list(schemes),
         }
         write_text_atomic(args.out / "run_config.json", json.dumps(cfg, indent=2, sort_keys=True) + "\n")
     except RampmergeError as exc:

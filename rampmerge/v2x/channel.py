@@ -64,14 +64,29 @@ def shadowing_db(
     """
     if cfg.shadowing_sigma_db == 0:
         return np.zeros(np.broadcast_shapes(np.shape(uid_a), np.shape(uid_b), np.shape(travelled_m)))
-    lo = np.minimum(uid_a, uid_b).astype(np.int64)
-    hi = np.maximum(uid_a, uid_b).astype(np.int64)
+    k0, w = shadowing_knot(travelled_m, cfg)
+    z0, z1 = shadowing_knot_values(key, uid_a, uid_b, k0)
+    return shadowing_interpolate(z0, z1, w, cfg)
+
+
+def shadowing_knot(travelled_m: np.ndarray, cfg: ChannelConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Knot index below ``travelled_m`` and the interpolation weight towards the next knot."""
     pos = np.asarray(travelled_m, dtype=np.float64) / cfg.shadowing_decorrelation_m
     knot = np.floor(pos)
-    w = pos - knot
-    k0 = knot.astype(np.int64)
-    link = hash_words(key, (lo.astype(np.int64) << 32) | hi)
-    z0 = hash_normal(link, k0)
-    z1 = hash_normal(link, k0 + 1)
+    return knot.astype(np.int64), pos - knot
+
+
+def shadowing_knot_values(
+    key: int, uid_a: np.ndarray, uid_b: np.ndarray, k0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Standard normal values of the link (a, b) at knots k0 and k0 + 1 (a pure function: cacheable)."""
+    lo = np.minimum(uid_a, uid_b).astype(np.int64)
+    hi = np.maximum(uid_a, uid_b).astype(np.int64)
+    link = hash_words(key, (lo << 32) | hi)
+    return hash_normal(link, k0), hash_normal(link, k0 + 1)
+
+
+def shadowing_interpolate(z0: np.ndarray, z1: np.ndarray, w: np.ndarray, cfg: ChannelConfig) -> np.ndarray:
+    """Variance-preserving linear interpolation between two knot values [dB]."""
     norm = np.sqrt((1.0 - w) ** 2 + w**2)
     return cfg.shadowing_sigma_db * ((1.0 - w) * z0 + w * z1) / norm

@@ -85,8 +85,25 @@ def _blocking_rsrp(
 ) -> np.ndarray:
     """Max RSRP of projected uses that coincide with some own use y + j p_tx (0 <= j < n_own); -inf if none."""
     out = np.full(cand_y.shape, -np.inf)
-    if proj_sub.size == 0:
+    if proj_sub.size == 0 or cand_y.size == 0:
         return out
+    y_min, y_max = int(cand_y.min()), int(cand_y.max())
+    if y_max - y_min < p_tx:
+        # Candidate subframes span less than one period (the selection window, T2 - T1 < RRI): a projected use can
+        # only coincide with the one candidate subframe congruent to it mod p_tx, so scatter instead of comparing
+        # every candidate with every projection (same result, O(projections)).
+        y = y_min + (proj_sub - y_min) % p_tx
+        d = proj_sub - y
+        ok = (d >= 0) & (y <= y_max) & (d < n_own * p_tx)
+        y, ch, rsrp = y[ok] - y_min, proj_ch[ok], proj_rsrp[ok]
+        if not match_subchannel:
+            per_subframe = np.full(y_max - y_min + 1, -np.inf)
+            np.maximum.at(per_subframe, y, rsrp)
+            return per_subframe[cand_y - y_min]
+        n_ch = int(max(cand_x.max(), ch.max() if ch.size else 0)) + 1
+        per_resource = np.full((y_max - y_min + 1, n_ch), -np.inf)
+        np.maximum.at(per_resource, (y, ch), rsrp)
+        return per_resource[cand_y - y_min, cand_x]
     d = proj_sub[None, :] - cand_y[:, None]
     hit = (d >= 0) & (d % p_tx == 0) & (d < n_own * p_tx)
     if match_subchannel:
@@ -135,6 +152,12 @@ class StandardSensing(SensingStrategy):
 
     def project(self, now: int, scis: SensedScis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         q_count = _standard_q(now, scis.subframe, scis.rri_ms)
+        # Only SCIs whose last assumed repetition is not in the past can matter (the rest would be dropped anyway).
+        live = np.flatnonzero(scis.subframe + q_count * scis.rri_ms >= now)
+        scis = SensedScis(
+            scis.subframe[live], scis.subchannel[live], scis.rri_ms[live], scis.counter[live], scis.rsrp_dbm[live]
+        )
+        q_count = q_count[live]
         if q_count.size == 0:
             return scis.subframe, scis.subchannel, scis.rsrp_dbm
         q = np.arange(1, int(q_count.max()) + 1)
@@ -159,6 +182,10 @@ class EnhancedSensing(SensingStrategy):
         return counter
 
     def project(self, now: int, scis: SensedScis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        live = np.flatnonzero(scis.subframe + (scis.counter - 1) * scis.rri_ms >= now)
+        scis = SensedScis(
+            scis.subframe[live], scis.subchannel[live], scis.rri_ms[live], scis.counter[live], scis.rsrp_dbm[live]
+        )
         if scis.subframe.size == 0:
             return scis.subframe, scis.subchannel, scis.rsrp_dbm
         i = np.arange(1, int(scis.counter.max()))
@@ -246,9 +273,13 @@ def average_rssi_mw(now: int, cand_y: np.ndarray, cand_x: np.ndarray, history: S
     j = np.arange(1, (int(cand_y.max() - start) // p_tx) + 2) if cand_y.size else np.arange(1, 2)
     past = cand_y[:, None] - j[None, :] * p_tx
     valid = (past >= start) & (past < now)
-    if history.own_tx_subframes.size:
-        valid &= ~np.isin(past, history.own_tx_subframes)
     row = np.clip(past - start, 0, SENSING_WINDOW_MS - 1)
+    if history.own_tx_subframes.size:
+        # Unmonitored subframes of the window (a dense mask: cheaper than isin on every candidate's past uses).
+        own = history.own_tx_subframes - start
+        unmonitored = np.zeros(SENSING_WINDOW_MS, dtype=bool)
+        unmonitored[own[(own >= 0) & (own < SENSING_WINDOW_MS)]] = True
+        valid &= ~unmonitored[row]
     vals = history.rssi_mw[row, cand_x[:, None]]
     count = valid.sum(axis=1)
     total = np.where(valid, vals, 0.0).sum(axis=1)

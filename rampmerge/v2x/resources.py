@@ -6,6 +6,8 @@ or an SCI encoder: reservation arithmetic modulo 10240 would be wrong because 10
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from rampmerge.v2x.config import MacConfig
@@ -31,7 +33,15 @@ def reselection_counter_range(rri_ms: int) -> tuple[int, int]:
 
 def selection_window(trigger_subframe: int, cfg: MacConfig) -> tuple[np.ndarray, np.ndarray]:
     """All candidate resources R(x, y) in [n + T1, n + T2]: arrays (subframe y, subchannel x), subframe-major."""
-    subframes = np.arange(trigger_subframe + cfg.t1_ms, trigger_subframe + cfg.t2_ms + 1, dtype=np.int64)
-    y = np.repeat(subframes, cfg.subchannels)
-    x = np.tile(np.arange(cfg.subchannels, dtype=np.int64), subframes.size)
+    offset_y, x = _window_offsets(cfg.t1_ms, cfg.t2_ms, cfg.subchannels)
+    return offset_y + trigger_subframe, x.copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _window_offsets(t1_ms: int, t2_ms: int, subchannels: int) -> tuple[np.ndarray, np.ndarray]:
+    subframes = np.arange(t1_ms, t2_ms + 1, dtype=np.int64)
+    y = np.repeat(subframes, subchannels)
+    x = np.tile(np.arange(subchannels, dtype=np.int64), subframes.size)
+    y.flags.writeable = False
+    x.flags.writeable = False
     return y, x

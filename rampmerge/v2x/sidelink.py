@@ -1,12 +1,19 @@
 """The sidelink engine: who transmits on which resource, who receives what, and when.
 
 Exact block processing. Every vehicle generates a packet every RRI ms at its own phase and sends it on its current
-SPS reservation, so the transmissions of the coming subframes are known in advance. A reservation ends when its
-counter runs out; the new one is chosen at the generation instant g that needs it and is used at >= g + T1. The
-engine therefore processes whole blocks [b0, b1) with b1 <= (first reselection instant at or after b0) + T1: every
-transmission of the block is known at b0, and every selection inside the block only needs sensing results of
-subframes < g, which the block has already produced (selections filter their history by subframe). Results are
-identical to a per-subframe loop; blocks are also cut at ``until_subframe`` and ``max_block_ms``.
+SPS reservation, so the transmissions of the coming subframes are known in advance, except those of reservations
+chosen inside the block. A selection at generation instant g only needs sensing results of subframes < g and its
+reservation is used at >= g + T1. The engine therefore processes long blocks [b0, b1) (up to ``max_block_ms``,
+spanning many reselections) in three steps:
+
+1. the transmissions known at b0 and their interference-free channel to every active receiver (one vectorised pass);
+2. the selections inside the block in (g, uid) order: each one's sensing history is the stored records of earlier
+   blocks plus the block's transmissions before g evaluated for that one receiver only (all of them are known by
+   then: later selections add uses at >= their own g + T1 > g); its new uses inside the block are appended;
+3. every reception outcome of the block at once, then records, sensing ring, observers and deliveries.
+
+Interference sums are accumulated in a canonical order (by transmitter uid within each resource), so outcomes are
+bit-identical to a per-subframe loop however blocks are cut (``tests/v2x/test_regression.py`` pins them).
 
 Per (packet, receiver) one loss cause, in this precedence: half-duplex, below the power floor, propagation
 (uniform u < BLER(SNR)), collision (u < BLER(SINR)); otherwise delivered at transmission + app lag.
@@ -23,7 +30,15 @@ import numpy as np
 from rampmerge.errors import ConfigError
 from rampmerge.v2x.beliefs import DeliveryBatch, VehicleStates
 from rampmerge.v2x.bler import resolve_bler_table
-from rampmerge.v2x.channel import link_distance_m, noise_dbm, path_loss_db, rsrp_per_re_dbm, shadowing_db
+from rampmerge.v2x.channel import (
+    link_distance_m,
+    noise_dbm,
+    path_loss_db,
+    rsrp_per_re_dbm,
+    shadowing_interpolate,
+    shadowing_knot,
+    shadowing_knot_values,
+)
 from rampmerge.v2x.config import SENSING_WINDOW_MS, SidelinkConfig
 from rampmerge.v2x.mac import SensedScis, SensingHistory, make_strategy, select_resource
 from rampmerge.v2x.resources import reselection_counter_range
@@ -109,6 +124,8 @@ class SidelinkEngine:
         self._rec_cap = 0
         self._alloc_records(1024)
         self._pending: list[DeliveryBatch] = []
+        self._shadow_uids = np.zeros(0, dtype=np.int64)
+        self._shadow_cache = (np.zeros((0, 0), dtype=np.int64), np.zeros((0, 0)), np.zeros((0, 0)))
         for vid in vehicle_ids:
             self.add_vehicle(vid)
 
@@ -216,16 +233,18 @@ class SidelinkEngine:
         until = int(until_subframe)
         if until < self._now:
             raise ConfigError("until_subframe", until, f"a subframe >= now ({self._now})")
-        t1, max_block = self.config.mac.t1_ms, self.config.max_block_ms
+        # A reservation made at g is reselected at g + counter * RRI >= g + counter_lo * RRI (>= 500 ms for every
+        # Rel-14 RRI), so a block no longer than that sees at most one selection per vehicle.
+        block_ms = min(self.config.max_block_ms, self._counter_lo * self.config.mac.rri_ms)
         while self._now < until:
             b0 = self._now
+            b1 = min(until, b0 + block_ms)
             act = np.flatnonzero(self._v["active"][: len(self._ids)])
-            b1 = min(until, b0 + max_block)
             if act.size:
-                first_sel = int(self._v["resel_gen"][act].min())
-                assert first_sel >= b0, "a reselection was skipped"
-                b1 = min(b1, first_sel + t1)
+                assert int(self._v["resel_gen"][act].min()) >= b0, "a reselection was skipped"
                 self._block(b0, b1, act, state_fn)
+            else:
+                self._clear_ring(b0, b1)
             self._now = b1
         return self._take_deliveries(until)
 
@@ -245,24 +264,38 @@ class SidelinkEngine:
         self._pending = [rest] if len(rest) else []
         return out
 
+    def _clear_ring(self, b0: int, b1: int) -> None:
+        slots = np.arange(b0, b1) % RING_MS
+        self._rssi_mw[:, slots, :] = 0.0
+        self._own_tx[:, slots] = False
+
     def _block(self, b0: int, b1: int, act: np.ndarray, state_fn: StateFn) -> None:
+        """Process subframes [b0, b1): the transmissions known at b0, the selections inside the block (each sees the
+        exact sensing results of subframes < g, computed lazily for its own receiver) and the transmissions those
+        selections add to the block; then every reception outcome of the block at once."""
         cfg = self.config
-        rri, _sc = cfg.mac.rri_ms, cfg.mac.subchannels
+        rri = cfg.mac.rri_ms
         v = self._v
         n_act = act.size
         col_of = np.full(self._cap, -1, dtype=np.int64)
         col_of[act] = np.arange(n_act)
 
-        # Transmissions of the block (all on reservations made before b0).
+        # Transmissions of the block on reservations made before b0.
         has = act[(v["counter"][act] > 0) & (v["res_next_tx"][act] < b1)]
         n_k = np.minimum(v["counter"][has], (b1 - 1 - v["res_next_tx"][has]) // rri + 1)
         tx_uid = np.repeat(has, n_k)
         i_in = np.arange(tx_uid.size) - np.repeat(np.cumsum(n_k) - n_k, n_k)
         tx_s = v["res_next_tx"][tx_uid] + i_in * rri
-        tx_ch = v["subchannel"][tx_uid]
-        tx_counter = v["counter"][tx_uid] - i_in
         tx_gen = tx_s - v["latency"][tx_uid]
-        tx_index = v["tx_count"][tx_uid] + i_in
+        rows = {
+            "uid": tx_uid,
+            "s": tx_s,
+            "ch": v["subchannel"][tx_uid],
+            "counter": v["counter"][tx_uid] - i_in,
+            "gen": tx_gen,
+            "index": v["tx_count"][tx_uid] + i_in,
+            "pend": tx_gen < b0,
+        }
         v["res_next_tx"][has] += n_k * rri
         v["counter"][has] -= n_k
         v["tx_count"][has] += n_k
@@ -273,85 +306,48 @@ class SidelinkEngine:
         last_gen = v["next_gen"][gens_v] + (m_k - 1) * rri
         v["next_gen"][gens_v] += m_k * rri
 
-        by_generation = cfg.reception.content_sampled_at == "generation"
-        wanted = [tx_s, np.array([b0])]
-        if by_generation:
-            wanted += [last_gen, tx_gen[tx_gen >= b0]]
-        sample_sf = np.unique(np.concatenate(wanted))
-        st = state_fn(sample_sf)
-        shape = (sample_sf.size, n_act)
+        # States at every subframe of the block (the odometer then does not depend on how blocks are cut).
+        st = state_fn(np.arange(b0, b1))
+        shape = (b1 - b0, n_act)
+        fields = {}
         for name in ("x_m", "y_m", "speed_mps", "heading_rad", "road"):
             if np.shape(getattr(st, name)) != shape:
                 raise ValueError(f"state_fn returned {name} with shape {np.shape(getattr(st, name))}, expected {shape}")
-        xy = np.stack([np.asarray(st.x_m, float), np.asarray(st.y_m, float)], axis=-1)
-        odo_at = self._odometer(act, xy)
-
-        # Content of each transmitted packet.
-        col_tx = col_of[tx_uid]
-        u_tx = np.searchsorted(sample_sf, tx_s)
-        if by_generation:
-            fresh = tx_gen >= b0
-            u_gen = np.searchsorted(sample_sf, np.where(fresh, tx_gen, b0))
-            if np.any(fresh & (sample_sf[np.minimum(u_gen, sample_sf.size - 1)] != tx_gen)):
-                # A generation inside the block whose packet is also sent in the block but not the last one: sample it.
-                raise AssertionError("generation sample missing")
-
-            def content(field_now: np.ndarray, pend: np.ndarray) -> np.ndarray:
-                return np.where(fresh, field_now[u_gen, col_tx] if col_tx.size else field_now[:0, 0], pend[tx_uid])
-
-            c_x = content(np.asarray(st.x_m, float), v["pend_x"])
-            c_y = content(np.asarray(st.y_m, float), v["pend_y"])
-            c_speed = content(np.asarray(st.speed_mps, float), v["pend_speed"])
-            c_heading = content(np.asarray(st.heading_rad, float), v["pend_heading"])
-            c_road = content(np.asarray(st.road).astype(np.int64), v["pend_road"])
-            c_gen = tx_gen
-            u_last = np.searchsorted(sample_sf, last_gen)
-            cg = col_of[gens_v]
-            v["pend_gen"][gens_v] = last_gen
-            v["pend_x"][gens_v] = np.asarray(st.x_m, float)[u_last, cg]
-            v["pend_y"][gens_v] = np.asarray(st.y_m, float)[u_last, cg]
-            v["pend_speed"][gens_v] = np.asarray(st.speed_mps, float)[u_last, cg]
-            v["pend_heading"][gens_v] = np.asarray(st.heading_rad, float)[u_last, cg]
-            v["pend_road"][gens_v] = np.asarray(st.road).astype(np.int64)[u_last, cg]
-        else:
-            c_x = np.asarray(st.x_m, float)[u_tx, col_tx]
-            c_y = np.asarray(st.y_m, float)[u_tx, col_tx]
-            c_speed = np.asarray(st.speed_mps, float)[u_tx, col_tx]
-            c_heading = np.asarray(st.heading_rad, float)[u_tx, col_tx]
-            c_road = np.asarray(st.road).astype(np.int64)[u_tx, col_tx]
-            c_gen = tx_s
-
-        # Sensing ring: forget what was stored for the subframes this block overwrites.
-        slots = np.arange(b0, b1) % RING_MS
-        self._rssi_mw[:, slots, :] = 0.0
-        self._own_tx[:, slots] = False
-
-        if tx_uid.size:
-            if self._transmission_observer is not None:
-                self._transmission_observer(TransmissionBatch(tx_uid, tx_s, tx_ch, tx_counter))
-            self._receive(
-                b0,
-                act,
-                col_of,
-                tx_uid,
-                tx_s,
-                tx_ch,
-                tx_counter,
-                tx_index,
-                xy,
-                u_tx,
-                odo_at,
-                (c_gen, c_x, c_y, c_speed, c_heading, c_road),
-            )
-
-        # Selections at generation instants inside the block (take effect at >= g + T1 >= b1).
+            fields[name] = np.asarray(getattr(st, name)).astype(np.int64 if name == "road" else np.float64)
+        xy = np.stack([fields["x_m"], fields["y_m"]], axis=-1)
+        self._sync_shadow_cache(act)
+        # Selections at generation instants inside the block, in (g, uid) order; each adds its reservation's uses
+        # that fall inside the block.
         sel = act[(v["resel_gen"][act] >= b0) & (v["resel_gen"][act] < b1)]
         sel = sel[np.lexsort((sel, v["resel_gen"][sel]))]
-        for uid in sel:
-            self._reselect(int(uid), int(v["resel_gen"][uid]))
+        room = tx_uid.size + sel.size * ((b1 - b0) // rri + 1)
+        blk = _Block(self, b0, b1, act, col_of, xy, self._odometer(act, xy), room)
+        blk.append(rows)
+        for uid in sel.tolist():
+            self._reselect(uid, int(v["resel_gen"][uid]), blk)
+
+        # Content of each transmitted packet (pending packets were generated before b0).
+        r = blk.rows(canonical=True)
+        col_tx = col_of[r["uid"]]
+        by_generation = cfg.reception.content_sampled_at == "generation"
+        at = (r["gen"] if by_generation else r["s"]) - b0
+        pend = r["pend"] & by_generation
+        u_at = np.where(pend, 0, at)
+        content = [np.where(pend, r["gen"], r["gen"] if by_generation else r["s"])]
+        for name, pname in _CONTENT:
+            content.append(np.where(pend, v[pname][r["uid"]], fields[name][u_at, col_tx]))
+        if by_generation:
+            cg = col_of[gens_v]
+            v["pend_gen"][gens_v] = last_gen
+            for name, pname in _CONTENT:
+                v[pname][gens_v] = fields[name][last_gen - b0, cg]
+
+        self._clear_ring(b0, b1)
+        if r["uid"].size:
+            self._finish(blk, r, content)
 
     def _odometer(self, act: np.ndarray, xy: np.ndarray) -> np.ndarray:
-        """Cumulative distance travelled per active vehicle at each sampled subframe (for shadowing)."""
+        """Cumulative distance travelled per active vehicle at each subframe of the block (for shadowing)."""
         v = self._v
         prev = np.stack([v["last_x"][act], v["last_y"][act]], axis=-1)
         prev = np.where(np.isnan(prev), xy[0], prev)
@@ -363,59 +359,126 @@ class SidelinkEngine:
         v["last_y"][act] = xy[-1, :, 1]
         return odo_at
 
-    def _receive(self, b0, act, col_of, tx_uid, tx_s, tx_ch, tx_counter, tx_index, xy, u_tx, odo_at, content):
-        cfg = self.config
-        ch_cfg, rx_cfg = cfg.channel, cfg.reception
-        sc = cfg.mac.subchannels
-        n_act = act.size
-        col_tx = col_of[tx_uid]
-        tx_xy = xy[u_tx, col_tx]
-        rx_xy = xy[u_tx]
-        dist = link_distance_m(tx_xy[:, None, :], rx_xy, ch_cfg)
-        travelled = odo_at[u_tx, col_tx][:, None] + odo_at[u_tx]
-        shadow = shadowing_db(self._shadow_key, tx_uid[:, None], act[None, :], travelled, ch_cfg)
-        prx_dbm = ch_cfg.tx_power_dbm - path_loss_db(dist, ch_cfg) - shadow
+    def _pair_channel(self, blk: _Block, tx_uid: np.ndarray, tx_s: np.ndarray, tx_index: np.ndarray) -> tuple:
+        """Interference-free quantities of each (transmission, active receiver): elementwise, so rows computed
+        separately equal rows computed together."""
+        ch_cfg = self.config.channel
+        act = blk.act
+        u_tx = tx_s - blk.b0
+        col_tx = blk.col_of[tx_uid]
+        dist = link_distance_m(blk.xy[u_tx, col_tx][:, None, :], blk.xy[u_tx], ch_cfg)
+        prx_dbm = ch_cfg.tx_power_dbm - path_loss_db(dist, ch_cfg)
+        if ch_cfg.shadowing_sigma_db != 0:
+            travelled = blk.odo_at[u_tx, col_tx][:, None] + blk.odo_at[u_tx]
+            prx_dbm -= self._shadowing(blk, tx_uid, col_tx, travelled)
         is_self = act[None, :] == tx_uid[:, None]
-        p_mw = np.where(is_self, 0.0, 10.0 ** (prx_dbm / 10.0))
-
-        # Interference: all other transmitters on the same (subframe, subchannel).
-        res_key = (tx_s - b0) * sc + tx_ch
-        ukey, inv = np.unique(res_key, return_inverse=True)
-        gsum = np.zeros((ukey.size, n_act))
-        np.add.at(gsum, inv, p_mw)
-        interference = np.maximum(gsum[inv] - p_mw, 0.0)
-        # Half-duplex: receivers that transmit in the same subframe (any subchannel).
-        usf, inv_s = np.unique(tx_s, return_inverse=True)
-        busy = np.zeros((usf.size, n_act), dtype=bool)
-        busy[inv_s, col_tx] = True
-        hd = busy[inv_s]
-
-        snr_db = prx_dbm - self._noise_dbm
-        sinr_db = 10.0 * np.log10(np.maximum(p_mw, 1e-300) / (self._noise_mw + interference))
+        p_mw = 10.0 ** (prx_dbm / 10.0)
+        p_mw[is_self] = 0.0
         per_packet = hash_words(self._v["channel_key"][tx_uid], tx_index)
-        u = hash_uniform(per_packet[:, None], act[None, :])
+        return dist, prx_dbm, p_mw, per_packet
+
+    def _shadowing(self, blk: _Block, tx_uid: np.ndarray, col_tx: np.ndarray, travelled: np.ndarray) -> np.ndarray:
+        """channel.shadowing_db with the knot values of each (transmitter, receiver) cached between uses: a link
+        moves to its next knot only every decorrelation distance, so most rows reuse the cached normals."""
+        cfg = self.config.channel
+        k0, w = shadowing_knot(travelled, cfg)
+        cache_k, cache_z0, cache_z1 = self._shadow_cache
+        ck = cache_k[col_tx]
+        z0, z1 = cache_z0[col_tx], cache_z1[col_tx]
+        miss_r, miss_c = np.nonzero(ck != k0)
+        if miss_r.size:
+            km = k0[miss_r, miss_c]
+            n0, n1 = shadowing_knot_values(self._shadow_key, tx_uid[miss_r], blk.act[miss_c], km)
+            z0[miss_r, miss_c], z1[miss_r, miss_c] = n0, n1
+            cache_k[col_tx[miss_r], miss_c], cache_z0[col_tx[miss_r], miss_c] = km, n0
+            cache_z1[col_tx[miss_r], miss_c] = n1
+        return shadowing_interpolate(z0, z1, w, cfg)
+
+    def _sync_shadow_cache(self, act: np.ndarray) -> None:
+        """Re-index the knot cache (rows and columns = active vehicles) when the active set changed."""
+        old_uids, old = self._shadow_uids, self._shadow_cache
+        if old_uids.size == act.size and np.array_equal(old_uids, act):
+            return
+        n = act.size
+        new = (np.full((n, n), -1, dtype=np.int64), np.zeros((n, n)), np.zeros((n, n)))
+        pos = np.full(self._cap, -1, dtype=np.int64)
+        pos[old_uids] = np.arange(old_uids.size)
+        p = pos[act]
+        keep = np.flatnonzero(p >= 0)
+        if keep.size:
+            for a, b in zip(new, old, strict=True):
+                a[np.ix_(keep, keep)] = b[np.ix_(p[keep], p[keep])]
+        self._shadow_uids, self._shadow_cache = act.copy(), new
+
+    def _outcomes(self, blk: _Block, r: dict, cols: np.ndarray | slice) -> tuple:
+        """Loss cause, decoded-SCI RSRP and per-(subframe, subchannel) received power sums for receiver columns
+        ``cols``, from rows ``r`` that hold every transmission of their subframes, ordered by uid within each
+        (subframe, subchannel) (the summation order of the interference, so results are bit-identical however
+        the rows were gathered). Uniforms, SINR and BLER are only evaluated where they decide the outcome."""
+        cfg = self.config
+        rx_cfg, sc = cfg.reception, cfg.mac.subchannels
+        idx = r["row"]
+        if isinstance(cols, slice):
+            prx_dbm, p_mw, act_cols = blk.prx_dbm[idx], blk.p_mw[idx], blk.act
+        else:
+            prx_dbm, p_mw, act_cols = blk.prx_dbm[idx[:, None], cols], blk.p_mw[idx[:, None], cols], blk.act[cols]
+        n_cols = p_mw.shape[1]
+        tx_s = r["s"]
+        res_key = (tx_s - blk.b0) * sc + r["ch"]
+        # Dense group index over the block's (subframe, subchannel) resources; sums accumulate in row order.
+        gsum_all = np.zeros(((blk.b1 - blk.b0) * sc, n_cols))
+        np.add.at(gsum_all, res_key, p_mw)
+        # Half-duplex: receivers that transmit in the same subframe (any subchannel).
+        busy = np.zeros((blk.b1 - blk.b0, blk.act.size), dtype=bool)
+        busy[tx_s - blk.b0, blk.col_of[r["uid"]]] = True
+        hd = busy[tx_s - blk.b0][:, cols]
+        is_self = act_cols[None, :] == r["uid"][:, None]
         below = prx_dbm < rx_cfg.power_floor_dbm
+
         cause = np.full(p_mw.shape, CAUSE_DELIVERED, dtype=np.int8)
-        cause[u < self._bler.at(sinr_db)] = CAUSE_COLLISION
-        cause[u < self._bler.at(snr_db)] = CAUSE_PROPAGATION
         cause[below] = CAUSE_BELOW_FLOOR
         cause[hd] = CAUSE_HALF_DUPLEX
         cause[is_self] = -1
+        ci, cj = np.nonzero(~(below | hd | is_self))
+        p = p_mw[ci, cj]
+        interference = np.maximum(gsum_all[res_key[ci], cj] - p, 0.0)
+        prx = prx_dbm[ci, cj]
+        sinr_db = 10.0 * np.log10(np.maximum(p, 1e-300) / (self._noise_mw + interference))
+        need_cause = rx_cfg.sci_decoding == "tb" or isinstance(cols, slice)
+        if need_cause:
+            u = hash_uniform(blk.per_packet[idx][ci], act_cols[cj])
+            c = np.full(ci.size, CAUSE_DELIVERED, dtype=np.int8)
+            c[u < self._bler.at(sinr_db)] = CAUSE_COLLISION
+            c[u < self._bler.at(prx - self._noise_dbm)] = CAUSE_PROPAGATION
+            cause[ci, cj] = c
+        rsrp = np.full(p_mw.shape, -np.inf)
+        ok = sinr_db >= rx_cfg.sci_sinr_threshold_db if rx_cfg.sci_decoding == "sinr" else c == CAUSE_DELIVERED
+        rsrp[ci[ok], cj[ok]] = rsrp_per_re_dbm(prx[ok], rx_cfg.rbs_per_subchannel)
+        return cause, rsrp, res_key, gsum_all, is_self
 
-        if rx_cfg.sci_decoding == "sinr":
-            sci_ok = ~hd & ~below & (sinr_db >= rx_cfg.sci_sinr_threshold_db) & ~is_self
-        else:
-            sci_ok = cause == CAUSE_DELIVERED
-        rsrp = np.where(sci_ok, rsrp_per_re_dbm(prx_dbm, rx_cfg.rbs_per_subchannel), -np.inf)
-        self._append_records(b0, act, tx_uid, tx_s, tx_ch, tx_counter, rsrp)
+    def _finish(self, blk: _Block, r: dict, content: list) -> None:
+        """All reception outcomes of the block, the sensing records and ring, observers and deliveries."""
+        cfg = self.config
+        sc = cfg.mac.subchannels
+        act, b0 = blk.act, blk.b0
+        cause, rsrp, res_key, gsum_all, is_self = self._outcomes(blk, r, slice(None))
+        used = np.zeros(gsum_all.shape[0], dtype=bool)
+        used[res_key] = True
+        ukey = np.flatnonzero(used)
+        gsum = gsum_all[ukey]
+        tx_uid, tx_s, tx_ch = r["uid"], r["s"], r["ch"]
+        if self._transmission_observer is not None:
+            self._transmission_observer(TransmissionBatch(tx_uid, tx_s, tx_ch, r["counter"]))
+        self._append_records(act, tx_uid, tx_s, tx_ch, r["counter"], rsrp)
 
         flat = self._rssi_mw.reshape(self._cap, RING_MS * sc)
         uflat = ((b0 + ukey // sc) % RING_MS) * sc + ukey % sc
-        flat[np.ix_(act, uflat)] += gsum.T
+        flat[np.ix_(act, uflat)] = gsum.T
         self._own_tx[tx_uid, tx_s % RING_MS] = True
 
         if self._reception_observer is not None:
             k_idx, c_idx = np.nonzero(~is_self)
+            dist = blk.dist[r["row"]]
             self._reception_observer(
                 ReceptionBatch(
                     tx_uid[k_idx], act[c_idx], tx_s[k_idx], tx_ch[k_idx], dist[k_idx, c_idx], cause[k_idx, c_idx]
@@ -430,7 +493,7 @@ class SidelinkEngine:
                 sender_uid=tx_uid[k_ok],
                 generation_ms=gen[k_ok],
                 transmission_subframe=tx_s[k_ok],
-                delivery_ms=tx_s[k_ok] + rx_cfg.app_lag_ms,
+                delivery_ms=tx_s[k_ok] + cfg.reception.app_lag_ms,
                 x_m=cx[k_ok],
                 y_m=cy[k_ok],
                 speed_mps=cspeed[k_ok],
@@ -441,46 +504,67 @@ class SidelinkEngine:
             )
         )
 
-    def _append_records(self, b0, act, tx_uid, tx_s, tx_ch, tx_counter, rsrp) -> None:
+    def _append_records(self, act, tx_uid, tx_s, tx_ch, tx_counter, rsrp) -> None:
+        """Store the block's SCIs, sorted by subframe, with the RSRP each receiver decoded them at (-inf: not)."""
+        order = np.argsort(tx_s, kind="stable")
         k = tx_uid.size
         if self._rec_len + k > self._rec_cap:
-            keep = np.flatnonzero(self._rec["subframe"][: self._rec_len] >= b0 - SENSING_WINDOW_MS - RING_MS // 8)
+            n = self._rec_len
+            start = int(np.searchsorted(self._rec["subframe"][:n], self._now - SENSING_WINDOW_MS))
+            keep = n - start
             for name in self._rec:
-                self._rec[name][: keep.size] = self._rec[name][keep]
-            self._rsrp[:, : keep.size] = self._rsrp[:, keep]
-            self._rsrp[:, keep.size : self._rec_len] = -np.inf
-            self._rec_len = keep.size
-            if self._rec_len + k > self._rec_cap:
-                self._alloc_records(max(2 * self._rec_cap, self._rec_len + k))
+                self._rec[name][:keep] = self._rec[name][start:n]
+            self._rsrp[:, :keep] = self._rsrp[:, start:n]
+            self._rsrp[:, keep:n] = -np.inf
+            self._rec_len = keep
+            if self._rec_len + k > self._rec_cap // 2:
+                self._alloc_records(max(2 * self._rec_cap, 4 * (self._rec_len + k)))
         sl = slice(self._rec_len, self._rec_len + k)
-        self._rec["subframe"][sl] = tx_s
-        self._rec["subchannel"][sl] = tx_ch
-        self._rec["uid"][sl] = tx_uid
+        self._rec["subframe"][sl] = tx_s[order]
+        self._rec["subchannel"][sl] = tx_ch[order]
+        self._rec["uid"][sl] = tx_uid[order]
         self._rec["rri"][sl] = self.config.mac.rri_ms
-        self._rec["counter"][sl] = tx_counter
-        block = np.full((self._cap, k), -np.inf, dtype=np.float32)
-        block[act] = rsrp.T
-        self._rsrp[:, sl] = block
+        self._rec["counter"][sl] = tx_counter[order]
+        self._rsrp[act, sl] = rsrp[order].T.astype(np.float32)
         self._rec_len += k
 
-    def _history(self, uid: int, g: int) -> SensingHistory:
+    def _history(self, uid: int, g: int, blk: _Block) -> SensingHistory:
+        """What ``uid`` sensed in [g - 1000, g): stored records of earlier blocks plus, computed now for this one
+        receiver, the block's transmissions before g (all of them are known: later selections only add uses at
+        >= their own g + T1 > g)."""
+        sc = self.config.mac.subchannels
+        start = g - SENSING_WINDOW_MS
         n = self._rec_len
         sub = self._rec["subframe"][:n]
-        row = self._rsrp[uid, :n]
-        m = (row > -np.inf) & (sub >= g - SENSING_WINDOW_MS) & (sub < g)
-        scis = SensedScis(
-            sub[m],
-            self._rec["subchannel"][:n][m],
-            self._rec["rri"][:n][m],
-            self._rec["counter"][:n][m],
-            row[m].astype(np.float64),
-        )
-        window = np.arange(g - SENSING_WINDOW_MS, g)
+        lo = int(np.searchsorted(sub, start))
+        row = self._rsrp[uid, lo:n]
+        m = np.flatnonzero(row > -np.inf) + lo
+        parts = [(self._rec["subframe"][m], self._rec["subchannel"][m], self._rec["counter"][m], self._rsrp[uid, m])]
+        window = np.arange(start, g)
         slots = window % RING_MS
-        own = window[self._own_tx[uid, slots] & (window >= 0)]
-        return SensingHistory(scis, own, self._rssi_mw[uid, slots, :])
+        rssi = self._rssi_mw[uid, slots, :]
+        own_old = self._own_tx[uid, slots] & (window >= 0) & (window < blk.b0)
+        own = [window[own_old]]
+        if g > blk.b0:
+            rssi[blk.b0 - start :] = 0.0
+            r = blk.rows(canonical=True, before=g)
+            if r["uid"].size:
+                _cause, rsrp, _key, gsum_all, _ = self._outcomes(blk, r, np.array([blk.col_of[uid]]))
+                ok = np.flatnonzero(rsrp[:, 0] > -np.inf)
+                parts.append((r["s"][ok], r["ch"][ok], r["counter"][ok], rsrp[ok, 0]))
+                rssi[blk.b0 - start :] = gsum_all[: (g - blk.b0) * sc, 0].reshape(g - blk.b0, sc)
+                own.append(r["s"][r["uid"] == uid])
+        sub_all, ch_all, counter_all, rsrp_all = (np.concatenate(c) for c in zip(*parts, strict=True))
+        scis = SensedScis(
+            sub_all,
+            ch_all,
+            np.full(sub_all.size, self.config.mac.rri_ms, dtype=np.int64),
+            counter_all,
+            rsrp_all.astype(np.float32).astype(np.float64),
+        )
+        return SensingHistory(scis, np.concatenate(own), rssi)
 
-    def _reselect(self, uid: int, g: int) -> None:
+    def _reselect(self, uid: int, g: int, blk: _Block) -> None:
         v, cfg = self._v, self.config.mac
         rng = self._mac_rng[uid]
         keep_draw = rng.random()
@@ -488,13 +572,34 @@ class SidelinkEngine:
         if v["has_reservation"][uid] and keep_draw < cfg.keep_prob:
             v["res_next_tx"][uid] = g + v["latency"][uid]
         else:
-            sel = select_resource(g, counter, self._strategy, cfg, self._history(uid, g), rng)
+            history = self._history(uid, g, blk) if self._strategy.senses else SensingHistory.silent(cfg.subchannels)
+            sel = select_resource(g, counter, self._strategy, cfg, history, rng)
             v["res_next_tx"][uid] = sel.subframe
             v["latency"][uid] = sel.subframe - g
             v["subchannel"][uid] = sel.subchannel
         v["counter"][uid] = counter
         v["resel_gen"][uid] = g + counter * cfg.rri_ms
         v["has_reservation"][uid] = True
+        # Uses of the new reservation that fall inside the block.
+        first = int(v["res_next_tx"][uid])
+        if first < blk.b1:
+            n_new = min(counter, (blk.b1 - 1 - first) // cfg.rri_ms + 1)
+            i_in = np.arange(n_new)
+            s = first + i_in * cfg.rri_ms
+            blk.append(
+                {
+                    "uid": np.full(n_new, uid, dtype=np.int64),
+                    "s": s,
+                    "ch": np.full(n_new, v["subchannel"][uid], dtype=np.int64),
+                    "counter": counter - i_in,
+                    "gen": s - v["latency"][uid],
+                    "index": v["tx_count"][uid] + i_in,
+                    "pend": np.zeros(n_new, dtype=bool),
+                }
+            )
+            v["res_next_tx"][uid] += n_new * cfg.rri_ms
+            v["counter"][uid] -= n_new
+            v["tx_count"][uid] += n_new
 
     # ----------------------------------------------------------------------------------------------- metrics
     def channel_busy_ratio(self, window_ms: int = 100) -> tuple[tuple[Hashable, ...], np.ndarray]:
@@ -526,3 +631,71 @@ _BATCH_COLS = (
 def _empty_batch(uid_of, ids) -> DeliveryBatch:
     zi, zf = np.zeros(0, dtype=np.int64), np.zeros(0)
     return DeliveryBatch(zi, zi, zi, zi, zi, zf, zf, zf, zf, zi, uid_of=uid_of, ids=ids)
+
+
+_CONTENT = (
+    ("x_m", "pend_x"),
+    ("y_m", "pend_y"),
+    ("speed_mps", "pend_speed"),
+    ("heading_rad", "pend_heading"),
+    ("road", "pend_road"),
+)
+_ROW_FIELDS = ("uid", "s", "ch", "counter", "gen", "index", "pend")
+
+
+class _Block:
+    """The transmissions of one block and their interference-free channel to every active receiver.
+
+    Rows are appended in creation order (those known at b0, then each selection's new uses); ``rows`` returns them
+    in the canonical (uid, subframe) order the outcomes are computed in.
+    """
+
+    def __init__(self, engine: SidelinkEngine, b0: int, b1: int, act, col_of, xy, odo_at, room: int) -> None:
+        self.engine, self.b0, self.b1, self.act, self.col_of, self.xy, self.odo_at = (
+            engine,
+            b0,
+            b1,
+            act,
+            col_of,
+            xy,
+            odo_at,
+        )
+        self.n = 0
+        self.room = room
+        self._f: dict[str, np.ndarray] = {}
+        self.dist = self.prx_dbm = self.p_mw = np.zeros((0, act.size))
+        self.per_packet = np.zeros(0, dtype=np.uint64)
+
+    def append(self, rows: dict[str, np.ndarray]) -> None:
+        k = rows["uid"].size
+        if k == 0 and self._f:
+            return
+        dist, prx, p_mw, per_packet = self.engine._pair_channel(self, rows["uid"], rows["s"], rows["index"])
+        if not self._f:
+            cap = max(k, self.room, 8)
+            self._f = {name: np.zeros(cap, dtype=rows[name].dtype) for name in _ROW_FIELDS}
+            self.dist, self.prx_dbm, self.p_mw = (np.zeros((cap, self.act.size)) for _ in range(3))
+            self.per_packet = np.zeros(cap, dtype=np.uint64)
+        elif self.n + k > self._f["uid"].size:
+            cap = 2 * (self.n + k)
+            for name in _ROW_FIELDS:
+                self._f[name] = np.resize(self._f[name], cap)
+            self.dist, self.prx_dbm, self.p_mw = (
+                np.concatenate([a[: self.n], np.zeros((cap - self.n, self.act.size))])
+                for a in (self.dist, self.prx_dbm, self.p_mw)
+            )
+            self.per_packet = np.resize(self.per_packet, cap)
+        sl = slice(self.n, self.n + k)
+        for name in _ROW_FIELDS:
+            self._f[name][sl] = rows[name]
+        self.dist[sl], self.prx_dbm[sl], self.p_mw[sl], self.per_packet[sl] = dist, prx, p_mw, per_packet
+        self.n += k
+
+    def rows(self, canonical: bool = True, before: int | None = None) -> dict[str, np.ndarray]:
+        f = {name: a[: self.n] for name, a in self._f.items()}
+        idx = np.arange(self.n) if before is None else np.flatnonzero(f["s"] < before)
+        if canonical:
+            idx = idx[np.lexsort((f["s"][idx], f["uid"][idx]))]
+        out = {name: a[idx] for name, a in f.items()}
+        out["row"] = idx
+        return out
