@@ -125,16 +125,18 @@ class V2XBeliefs:
         top = int(max(r.max(), s.max())) + 1
         if top > self._latest["generation_ms"].shape[0]:
             self._grow(top)
-        # the newest generation per (receiver, sender) pair of the batch, if newer than what is stored
-        order = np.lexsort((g, s, r))
-        r, s = r[order], s[order]
-        last = np.ones(order.size, dtype=bool)
-        last[:-1] = (r[1:] != r[:-1]) | (s[1:] != s[:-1])
-        rows = order[last]
-        r, s = r[last], s[last]
-        newer = batch.generation_ms[mask][rows] > self._latest["generation_ms"][r, s]
-        for k in self._latest:
-            self._latest[k][r[newer], s[newer]] = getattr(batch, k)[mask][rows][newer]
+        # the newest generation per (receiver, sender) pair of the batch, if newer than what is stored: raise the
+        # stored generation to the pair's maximum, then copy the rows that carry it (a receiver gets each packet
+        # of a sender at most once, so exactly one row per updated pair)
+        generation = self._latest["generation_ms"]
+        before = generation[r, s]
+        np.maximum.at(generation, (r, s), g)
+        winners = np.flatnonzero((g == generation[r, s]) & (g > before))
+        rows = np.flatnonzero(mask)[winners]
+        r, s = r[winners], s[winners]
+        for k, arr in self._latest.items():
+            if k != "generation_ms":
+                arr[r, s] = getattr(batch, k)[rows]
 
     # -- the provider protocol -----------------------------------------------------------------------------
     def subframe_of(self, time_s: float) -> int:

@@ -188,15 +188,28 @@ class EnhancedSensing(SensingStrategy):
         )
         if scis.subframe.size == 0:
             return scis.subframe, scis.subchannel, scis.rsrp_dbm
-        i = np.arange(1, int(scis.counter.max()))
-        ok = i[None, :] <= (scis.counter[:, None] - 1)
-        sub = scis.subframe[:, None] + i[None, :] * scis.rri_ms[:, None]
-        ok &= sub >= now
+        # Every SCI of one reservation (same subchannel and RRI, counters decreasing by one per use) names the
+        # same last use, so all of them project the same future uses >= now (earlier SCIs only add uses that are
+        # already past). Project each (last use, subchannel, RRI) group once with the group's strongest RSRP: the
+        # same maxima as projecting every SCI, at ~1/50 of the work (a reservation is sensed ~RC times).
+        last = scis.subframe + (scis.counter - 1) * scis.rri_ms
+        # one int64 key per (last use, subchannel < 32, RRI <= 1000 ms)
+        keys = (last * 32 + scis.subchannel) * 1024 + scis.rri_ms
+        groups, member = np.unique(keys, return_inverse=True)
+        rsrp = np.full(groups.size, -np.inf)
+        np.maximum.at(rsrp, member, scis.rsrp_dbm)
+        rri = groups % 1024
+        channel = (groups // 1024) % 32
+        last = groups // (1024 * 32)
+        uses_left = (last - now) // rri + 1  # uses last, last - rri, ... that are >= now
+        k = np.arange(int(uses_left.max()))
+        ok = k[None, :] < uses_left[:, None]
+        sub = last[:, None] - k[None, :] * rri[:, None]
         shape = sub.shape
         return (
             sub[ok],
-            np.broadcast_to(scis.subchannel[:, None], shape)[ok],
-            np.broadcast_to(scis.rsrp_dbm[:, None], shape)[ok],
+            np.broadcast_to(channel[:, None], shape)[ok],
+            np.broadcast_to(rsrp[:, None], shape)[ok],
         )
 
 

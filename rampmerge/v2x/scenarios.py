@@ -17,6 +17,7 @@ import numpy as np
 
 from rampmerge.config_io import require
 from rampmerge.v2x.beliefs import VehicleStates
+from rampmerge.v2x.mobility import RandomDirection
 
 
 @dataclass(frozen=True)
@@ -104,19 +105,14 @@ class MergeScenario:
         y0 = -cfg.lane_width_m - self._ramp_len * self._sin - cfg.box_margin_m
         y1 = cfg.box_margin_m
         self.box = (x0, x1, y0, y1)
-        n, total = cfg.interferers, cfg.duration_s + 1.0
-        n_turns = max(1, int(np.ceil(3 * total / cfg.interferer_turn_mean_s)) + 2)
-        gaps = rng.exponential(cfg.interferer_turn_mean_s, (n, n_turns))
-        self._turn_s = np.concatenate([np.zeros((n, 1)), np.cumsum(gaps, axis=1)], axis=1)[:, :-1]
-        ang = rng.uniform(0, 2 * np.pi, (n, n_turns))
-        spd = rng.uniform(cfg.interferer_speed_min_mps, cfg.interferer_speed_max_mps, (n, n_turns))
-        self._vx, self._vy = spd * np.cos(ang), spd * np.sin(ang)
-        # Unfolded (unreflected) start of each leg; reflection is applied when positions are asked for.
-        ux = rng.uniform(x0, x1, n)
-        uy = rng.uniform(y0, y1, n)
-        dur = np.diff(self._turn_s, axis=1)
-        self._ux = np.concatenate([ux[:, None], ux[:, None] + np.cumsum(self._vx[:, :-1] * dur, axis=1)], axis=1)
-        self._uy = np.concatenate([uy[:, None], uy[:, None] + np.cumsum(self._vy[:, :-1] * dur, axis=1)], axis=1)
+        self._interferers = RandomDirection(
+            cfg.interferers,
+            self.box,
+            (cfg.interferer_speed_min_mps, cfg.interferer_speed_max_mps),
+            cfg.interferer_turn_mean_s,
+            cfg.duration_s + 1.0,
+            rng,
+        )
 
     def scenario_time_s(self, ms: np.ndarray) -> np.ndarray:
         return np.maximum(np.asarray(ms, dtype=np.float64) - self.cfg.warmup_s * 1000.0, 0.0) / 1000.0
@@ -147,20 +143,7 @@ class MergeScenario:
 
     def interferer_xy(self, ms: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions and heading (len(ms), n_interferers), reflecting at the box edges."""
-        n = self.cfg.interferers
-        t = self.scenario_time_s(ms)
-        if n == 0:
-            z = np.zeros((t.size, 0))
-            return z, z, z
-        leg = np.stack([np.searchsorted(self._turn_s[i], t, side="right") - 1 for i in range(n)], axis=1)
-        rows = np.arange(n)[None, :]
-        dt = t[:, None] - self._turn_s[rows, leg]
-        ux = self._ux[rows, leg] + self._vx[rows, leg] * dt
-        uy = self._uy[rows, leg] + self._vy[rows, leg] * dt
-        x0, x1, y0, y1 = self.box
-        x, fx = _reflect(ux, x0, x1)
-        y, fy = _reflect(uy, y0, y1)
-        heading = np.arctan2(self._vy[rows, leg] * fy, self._vx[rows, leg] * fx)
+        x, y, heading, _speed = self._interferers.states(self.scenario_time_s(ms))
         return x, y, heading
 
     def state_fn(self, active_ids: tuple) -> callable:
@@ -190,10 +173,3 @@ class MergeScenario:
             return VehicleStates(x, y, v, h, road)
 
         return states
-
-
-def _reflect(u: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
-    """Fold an unbounded coordinate into [lo, hi] (triangle wave) and the velocity sign there."""
-    w = hi - lo
-    m = np.mod(u - lo, 2 * w)
-    return np.where(m <= w, lo + m, hi - (m - w)), np.where(m <= w, 1.0, -1.0)
