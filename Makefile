@@ -38,10 +38,10 @@ bench: $(STAMP)  ## loop vs bare SUMO, and the V2X MAC speed
 	$(BIN)/python experiments/bench/bench_v2x.py $(if $(QUICK),--quick)
 
 fig-aor: $(STAMP)  ## AOR vs AoI threshold, standard vs enhanced -> results/fig-aor/
-	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric aor --out results/fig-aor $(if $(QUICK),--quick)
+	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric aor --schemes standard,enhanced,enhanced-resource --out results/fig-aor $(if $(QUICK),--quick)
 
 fig-peor: $(STAMP)  ## PEOR vs position-error threshold -> results/fig-peor/
-	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric peor --out results/fig-peor $(if $(QUICK),--quick)
+	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric peor --schemes standard,enhanced,enhanced-resource --out results/fig-peor $(if $(QUICK),--quick)
 
 SWEEP_FLAGS ?=
 fig-coupled: $(STAMP)  ## V2X-coupled merge: perfect vs SB-SPS vs ESB-SPS -> results/fig-coupled/ (tables + PNG)

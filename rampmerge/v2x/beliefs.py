@@ -45,6 +45,21 @@ class Packet:
         return now_ms - self.generation_ms
 
 
+#: The per-row columns of a :class:`DeliveryBatch`, in order.
+DELIVERY_COLUMNS: tuple[str, ...] = (
+    "receiver_uid",
+    "sender_uid",
+    "generation_ms",
+    "transmission_subframe",
+    "delivery_ms",
+    "x_m",
+    "y_m",
+    "speed_mps",
+    "heading_rad",
+    "road",
+)
+
+
 @dataclass(frozen=True)
 class DeliveryBatch:
     """Packets delivered to applications, one row per (packet, receiver), sorted by delivery time."""
@@ -69,18 +84,7 @@ class DeliveryBatch:
 
     @staticmethod
     def concat(batches: Sequence[DeliveryBatch]) -> DeliveryBatch:
-        cols = (
-            "receiver_uid",
-            "sender_uid",
-            "generation_ms",
-            "transmission_subframe",
-            "delivery_ms",
-            "x_m",
-            "y_m",
-            "speed_mps",
-            "heading_rad",
-            "road",
-        )
+        cols = DELIVERY_COLUMNS
         if not batches:
             raise ValueError("concat needs at least one batch")
         merged = {c: np.concatenate([getattr(b, c) for b in batches]) for c in cols}

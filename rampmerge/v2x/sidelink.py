@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rampmerge.errors import ConfigError
-from rampmerge.v2x.beliefs import DeliveryBatch, VehicleStates
+from rampmerge.v2x.beliefs import DELIVERY_COLUMNS, DeliveryBatch, VehicleStates
 from rampmerge.v2x.bler import resolve_bler_table
 from rampmerge.v2x.channel import (
     link_distance_m,
@@ -614,18 +614,7 @@ class SidelinkEngine:
         return tuple(self._ids[u] for u in act), busy / denom
 
 
-_BATCH_COLS = (
-    "receiver_uid",
-    "sender_uid",
-    "generation_ms",
-    "transmission_subframe",
-    "delivery_ms",
-    "x_m",
-    "y_m",
-    "speed_mps",
-    "heading_rad",
-    "road",
-)
+_BATCH_COLS = DELIVERY_COLUMNS
 
 
 def _empty_batch(uid_of, ids) -> DeliveryBatch:

@@ -13,6 +13,7 @@ import hashlib
 import numpy as np
 import pytest
 
+from rampmerge.v2x.beliefs import DELIVERY_COLUMNS
 from rampmerge.v2x.config import ChannelConfig, MacConfig, ReceptionConfig, SidelinkConfig
 from rampmerge.v2x.highway import Highway, HighwayConfig
 from rampmerge.v2x.scenarios import MergeScenario, MergeScenarioConfig
@@ -36,18 +37,7 @@ def _digest(txs: list, rxs: list, dels: list) -> str:
     feed(rxs, ("tx_uid", "rx_uid", "subframe", "subchannel", "cause", "distance_m"), ("subframe", "tx_uid", "rx_uid"))
     feed(
         dels,
-        (
-            "receiver_uid",
-            "sender_uid",
-            "generation_ms",
-            "transmission_subframe",
-            "delivery_ms",
-            "x_m",
-            "y_m",
-            "speed_mps",
-            "heading_rad",
-            "road",
-        ),
+        DELIVERY_COLUMNS,
         ("delivery_ms", "sender_uid", "receiver_uid"),
     )
     return h.hexdigest()[:20]
