@@ -37,18 +37,18 @@ bench: $(STAMP)  ## loop vs bare SUMO, and the V2X MAC speed
 	$(BIN)/python experiments/bench/bench_loop.py --coupled $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_v2x.py $(if $(QUICK),--quick)
 
-fig-aor: $(STAMP)  ## AOR vs AoI threshold, standard vs enhanced -> results/fig-aor/
-	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric aor --schemes standard,enhanced,enhanced-resource --out results/fig-aor $(if $(QUICK),--quick)
+FIG_AOR_DIR = results/fig-aor-peor$(if $(QUICK),-quick)
+fig-aor: $(STAMP)  ## AOR and PEOR (one set of runs), SB-SPS vs both ESB-SPS readings, 0/20/40 interferers -> results/fig-aor-peor/
+	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric both --schemes standard,enhanced,enhanced-resource --out $(FIG_AOR_DIR) $(if $(QUICK),--quick)
 
-fig-peor: $(STAMP)  ## PEOR vs position-error threshold -> results/fig-peor/
-	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric peor --schemes standard,enhanced,enhanced-resource --out results/fig-peor $(if $(QUICK),--quick)
+fig-peor: fig-aor  ## the same runs and folder as fig-aor (peor.csv, peor_summary.csv, peor_diff.csv, peor.png)
 
 SWEEP_FLAGS ?=
 fig-coupled: $(STAMP)  ## V2X-coupled merge: perfect vs SB-SPS vs ESB-SPS -> results/fig-coupled/ (tables + PNG)
 	$(BIN)/rampmerge sweep experiments/fig_coupled$(if $(QUICK),_quick).toml --out results/fig-coupled$(if $(QUICK),-quick) $(SWEEP_FLAGS)
 	$(BIN)/python experiments/coupled/fig_coupled.py results/fig-coupled$(if $(QUICK),-quick)
 
-experiments: demo-sweep fig-aor fig-peor fig-coupled  ## every paper experiment (QUICK=1: reduced seeds and durations)
+experiments: demo-sweep fig-aor fig-coupled  ## every paper experiment (QUICK=1: reduced seeds and durations)
 
 demo-sweep: $(STAMP)  ## density x seeds sweep of the episode runner -> results/demo_sweep[_quick]/
 	$(BIN)/rampmerge sweep experiments/demo_sweep$(if $(QUICK),_quick).toml --out results/demo_sweep$(if $(QUICK),_quick) $(SWEEP_FLAGS)
