@@ -19,6 +19,7 @@ from pathlib import Path
 import pandas as pd
 
 from rampmerge.sim.outputs import write_csv
+from rampmerge.sweep.paired import paired_differences
 from rampmerge.sweep.stats import describe
 
 CELL = ["beliefs.mode", "beliefs.interferers", "beliefs.correction", "sim.safety_net"]
@@ -55,20 +56,9 @@ def cell_table(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def paired_table(runs: pd.DataFrame) -> pd.DataFrame:
-    others = [c for c in CELL if c != "beliefs.mode"] + ["seed"]
-    standard = runs[runs["beliefs.mode"] == "v2x-standard"].set_index(others)
-    rows = []
-    for variant in ("v2x-enhanced", "v2x-enhanced-resource"):
-        enhanced = runs[runs["beliefs.mode"] == variant].set_index(others)
-        common = enhanced.index.intersection(standard.index)
-        if common.empty:
-            continue
-        for metric in metric_names(runs):
-            diff = (enhanced.loc[common, metric] - standard.loc[common, metric]).rename("diff").reset_index()
-            for key, group in diff.groupby(others[:-1], sort=True):
-                stats = describe(group["diff"].dropna().astype(float).tolist())
-                rows.append({"variant": variant, **dict(zip(others[:-1], key, strict=True)), "metric": metric, **stats})
-    return pd.DataFrame(rows)
+    others = [c for c in CELL if c != "beliefs.mode"]
+    treatments = [m for m in ("v2x-enhanced", "v2x-enhanced-resource") if (runs["beliefs.mode"] == m).any()]
+    return paired_differences(runs, "beliefs.mode", "v2x-standard", treatments, others, metric_names(runs))
 
 
 def plot(table: pd.DataFrame, path: Path) -> None:
