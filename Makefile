@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.setup-stamp
 SEED   ?= 1
 QUICK  ?=
 
-.PHONY: setup demo test lint format nets bench fig-aor fig-peor fig-coupled experiments demo-sweep clean
+.PHONY: setup demo test lint format nets bench fig-aor fig-peor fig-coupled experiments demo-sweep train train-smoke evaluate evaluate-v2x evaluate-cacc-tp clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -52,6 +52,22 @@ experiments: demo-sweep fig-aor fig-coupled  ## every paper experiment (QUICK=1:
 
 demo-sweep: $(STAMP)  ## density x seeds sweep of the episode runner -> results/demo_sweep[_quick]/
 	$(BIN)/rampmerge sweep experiments/demo_sweep$(if $(QUICK),_quick).toml --out results/demo_sweep$(if $(QUICK),_quick) $(SWEEP_FLAGS)
+
+train: $(STAMP)  ## PPO on SUMO with the default budget -> runs/ppo_budget/ (progress.csv, checkpoint.pt, policy.npz; resumable)
+	$(BIN)/rampmerge train --config experiments/rl/train_budget.toml --out runs/ppo_budget
+
+train-smoke: $(STAMP)  ## 2 short PPO iterations on SUMO -> runs/ppo_smoke/ (~30 s)
+	$(BIN)/rampmerge train --config experiments/rl/train_smoke.toml --out runs/ppo_smoke
+
+EVAL_SEEDS ?= 200
+evaluate: $(STAMP)  ## shipped policy on held-out seeds, ground truth -> results/eval_rl/
+	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --out results/eval_rl
+
+evaluate-v2x: $(STAMP)  ## the same with enhanced-V2X beliefs -> results/eval_rl_v2x/
+	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --beliefs v2x-enhanced --out results/eval_rl_v2x
+
+evaluate-cacc-tp: $(STAMP)  ## the CACC-TP baseline on the same seeds -> results/eval_cacc_tp/
+	$(BIN)/rampmerge evaluate --controller cacc-tp --seeds $(EVAL_SEEDS) --jobs 2 --out results/eval_cacc_tp
 
 clean:
 	rm -rf results .pytest_cache .ruff_cache

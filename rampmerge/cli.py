@@ -70,6 +70,84 @@ def cmd_nets(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train(args: argparse.Namespace) -> int:
+    from rampmerge.rl.train_sumo import load_train_config
+
+    cfg = load_train_config(args.config)
+    if args.seed is not None:
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, seed=_seed(args.seed)))
+    if args.iterations is not None:
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, iterations=args.iterations))
+    out = _out_dir(args.out)
+    import torch
+
+    from rampmerge.rl.train_sumo import train_from_config
+
+    torch.set_num_threads(args.threads)
+    total = cfg.ppo.iterations
+
+    def progress(row: dict[str, float]) -> None:
+        done = int(row["iteration"])
+        bar = "#" * (20 * done // max(total, 1))
+        print(
+            f"\r[{bar:<20}] {done}/{total} steps {int(row['env_steps'])} reward {row['mean_episode_reward']:.1f} "
+            f"success {row['success_rate']:.2f} collision {row['collision_rate']:.2f} "
+            f"road-edge {row['road_edge_rate']:.2f} {row['env_steps_per_s']:.0f} env steps/s",
+            end="" if done < total else "\n",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    policy = train_from_config(cfg, out, on_iteration=progress)
+    print(f"wrote {out}/progress.csv, checkpoint.pt, {policy.name}")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from rampmerge.rl.export import export_checkpoint_npz
+
+    path = export_checkpoint_npz(args.checkpoint, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    import platform
+
+    from rampmerge.config import load_config
+    from rampmerge.sim.evaluate import FIRST_EVAL_SEED, aggregate, evaluate, evaluation_config, write_evaluation
+
+    if args.controller == "rl" and not args.policy:
+        raise ConfigError("--policy", "", "a .npz policy for --controller rl")
+    if args.seeds < 1:
+        raise ConfigError("--seeds", args.seeds, ">= 1")
+    first = FIRST_EVAL_SEED if args.first_seed is None else _seed(args.first_seed)
+    if first + args.seeds > 2**40:
+        raise ConfigError("--first-seed", first, "< 2**40 - seeds (training seeds are >= 2**40)")
+    config = evaluation_config(load_config(args.config), args.controller, args.policy or "", args.beliefs)
+    out = _out_dir(args.out)
+    rows = evaluate(config, list(range(first, first + args.seeds)), jobs=args.jobs)
+    agg = aggregate(rows)
+    meta = {
+        "controller": args.controller,
+        "policy": args.policy or "",
+        "beliefs": config.beliefs.mode,
+        "first_seed": first,
+        "python": platform.python_version(),
+    }
+    write_evaluation(out, rows, agg, meta)
+    n = int(agg["merging_vehicles"])
+    print(f"{args.controller} on {args.seeds} seeds ({n} merging vehicles, beliefs {config.beliefs.mode}):")
+    for key in ("success", "collision", "road_edge", "timeout"):
+        print(f"  {key:<9} {agg[key + '_rate']:.4f}  95% CI [{agg[key + '_ci_low']:.4f}, {agg[key + '_ci_high']:.4f}]")
+    print(
+        f"  objective per vehicle {agg['objective_per_vehicle']:.1f} +- {agg['objective_per_vehicle_ci_half']:.1f}; "
+        f"SUMO collisions {int(agg['sumo_collisions'])}; max |lateral accel| {agg['max_abs_lateral_accel_mps2']:.1f}"
+    )
+    print(f"wrote {out}/evaluation.csv, evaluation_episodes.csv")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="rampmerge",
@@ -94,6 +172,31 @@ def build_parser() -> argparse.ArgumentParser:
     nets.add_argument("--out", default="sumo_nets", help="folder for the XML files (default: sumo_nets)")
     nets.add_argument("--name", default="ramp", help="file stem (default: ramp)")
     nets.set_defaults(func=cmd_nets)
+
+    train = sub.add_parser("train", help="train the PPO merge controller on SUMO (needs torch)")
+    train.add_argument("--config", help="training TOML: workers, [ppo], [env], [scenario] (default: all defaults)")
+    train.add_argument("--out", required=True, help="run folder (resumes from its checkpoint.pt)")
+    train.add_argument("--seed", help="override ppo.seed")
+    train.add_argument("--iterations", type=int, help="override ppo.iterations")
+    train.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    train.set_defaults(func=cmd_train)
+
+    export = sub.add_parser("export", help="export a training checkpoint's actor to .npz (needs torch)")
+    export.add_argument("checkpoint", help="checkpoint.pt written by rampmerge train")
+    export.add_argument("out", help=".npz file to write")
+    export.set_defaults(func=cmd_export)
+
+    ev = sub.add_parser("evaluate", help="success/collision/road-edge rates of a merge controller on held-out seeds")
+    ev.add_argument("--policy", help="exported policy .npz (for --controller rl)")
+    ev.add_argument("--controller", default="rl", choices=("rl", "cacc-tp"), help="merge controller (default rl)")
+    ev.add_argument("--config", help="scenario TOML (default: the paper's)")
+    ev.add_argument("--seeds", type=int, default=200, help="number of seeds (default 200)")
+    ev.add_argument("--first-seed", help="first seed (default 1000000; training seeds are >= 2**40)")
+    ev.add_argument("--beliefs", choices=("perfect", "v2x-standard", "v2x-enhanced", "v2x-enhanced-resource",
+                                          "v2x-random"), help="override beliefs.mode (e.g. v2x-enhanced)")  # fmt: skip
+    ev.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    ev.add_argument("--out", required=True, help="folder for evaluation.csv and evaluation_episodes.csv")
+    ev.set_defaults(func=cmd_evaluate)
 
     for module_name in SUBCOMMAND_MODULES:
         try:

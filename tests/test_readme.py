@@ -7,6 +7,7 @@ from pathlib import Path
 
 from rampmerge.config import ExperimentConfig
 from rampmerge.sim.loop import EVENT_COLUMNS, TRAJECTORY_COLUMNS
+from rampmerge.sim.runner import MERGE_COLUMNS
 from rampmerge.sim.summary import SUMMARY_COLUMNS
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
@@ -32,10 +33,9 @@ def test_every_config_field_is_in_the_readme():
 
 
 def test_every_output_column_is_in_the_readme():
-    missing = [
-        c for c in (*TRAJECTORY_COLUMNS, *SUMMARY_COLUMNS, *EVENT_COLUMNS) if f"`{c}`" not in README and c not in README
-    ]
+    missing = [c for c in (*TRAJECTORY_COLUMNS, *SUMMARY_COLUMNS, *MERGE_COLUMNS) if f"`{c}`" not in README]
     assert not missing, missing
+    assert f"`{', '.join(EVENT_COLUMNS)}`" in README
 
 
 def test_readme_gives_the_two_commands():

@@ -299,11 +299,13 @@ def train(
     out_dir: str | Path,
     resume: bool = True,
     on_iteration: Callable[[dict[str, float]], None] | None = None,
+    on_save: Callable[[PPOTrainer], None] | None = None,
 ) -> PPOTrainer:
     """Train for ``cfg.iterations`` updates, appending to ``progress.csv`` and saving ``checkpoint.pt`` each time.
 
     With ``resume`` and an existing checkpoint in ``out_dir``, continues from it (the CSV is appended).
-    ``on_iteration`` receives each row (the CLI drives its progress bar from it).
+    ``on_iteration`` receives each row (the CLI drives its progress bar from it); ``on_save`` receives the
+    trainer after each checkpoint (e.g. to export the actor).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -322,6 +324,8 @@ def train(
                 writer.writeheader()
             writer.writerow(row)
         trainer.save(ckpt)
+        if on_save is not None:
+            on_save(trainer)
         if on_iteration is not None:
             on_iteration(row)
     return trainer

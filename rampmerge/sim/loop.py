@@ -8,16 +8,25 @@ Each 0.1 s step:
    or applies SUMO's free-flow rule when it believes no one is ahead;
 5. actuation: ``setSpeed`` for every vehicle, every step. There is one code path in every belief mode;
    no vehicle is ever handed back to SUMO's own leader search.
-Lane changes stay with SUMO's sublane model (SL2015) until the RL controller takes over laterally.
+Lane changes stay with SUMO's sublane model (SL2015) unless ``merge.controller`` takes merging vehicles
+over from P to O (:mod:`rampmerge.sim.merge`): in step 2 their Hard-C checks run on the new poses, they
+hand back at O and new ones are taken over at P; in steps 4-5 their controller (CACC-TP or the RL policy)
+drives the bicycle model and the pose goes to SUMO with ``moveToXY`` instead of ``setSpeed``.
+
+:class:`Episode` is the steppable form (``advance`` = steps 1-3, ``actuate`` = steps 4-5), used by the RL
+environment; :func:`run_episode` drives it and gives the records.
 """
 
 from __future__ import annotations
 
 import itertools
 import logging
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from rampmerge.config import ExperimentConfig
 from rampmerge.control.cacc import follow_request, free_flow_speed_mps
@@ -27,7 +36,8 @@ from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
 from rampmerge.seeding import RunSeeds
 from rampmerge.sim.belief_metrics import BeliefSamples
 from rampmerge.sim.beliefs import BeliefProvider, BeliefSet, PerfectBeliefs
-from rampmerge.sim.session import CollisionRecord, SumoSession
+from rampmerge.sim.merge import NO_LANE_CHANGE_MODE, SUMO_DEFAULT_LANE_CHANGE_MODE, MergeTakeover, MergeVehicle
+from rampmerge.sim.session import OFF_ROAD, CollisionRecord, SumoSession, VehicleState
 from rampmerge.traffic import VehicleSpec, inflow_vehicles, platoon_vehicles
 
 log = logging.getLogger(__name__)
@@ -70,6 +80,10 @@ class EpisodeResult:
     commanded_vehicle_steps: int = 0
     not_inserted: int = 0
     belief_samples: BeliefSamples | None = None
+    merge_outcomes: dict[str, str] = field(default_factory=dict)
+    """Per taken-over vehicle: "success", "collision", "road_edge" or "timeout" (empty for sumo-lc)."""
+    max_abs_lateral_accel_mps2: float = float("nan")
+    """Largest |v^2 tan(delta) / L| over taken-over vehicle-steps (a comfort metric; nan for sumo-lc)."""
 
 
 def resolve_net(config: ExperimentConfig) -> Path:
@@ -123,6 +137,243 @@ def believed_leader_age_s(beliefs: BeliefSet, leader_id: str) -> float:
     return float("inf")
 
 
+class Episode:
+    """One episode, steppable: ``with Episode(...) as ep: while ep.advance(): ep.actuate()``.
+
+    ``advance`` runs steps 1-3 (SUMO step, truth, Hard-C and handovers, beliefs) and returns False once the
+    episode's duration is over; ``actuate`` runs steps 4-5 for every vehicle. ``actuate(actions)`` takes
+    external (a, delta) per RL vehicle id (the RL environment); vehicles without one use the policy.
+    """
+
+    def __init__(
+        self,
+        config: ExperimentConfig,
+        seeds: RunSeeds,
+        net_path: Path,
+        beliefs: BeliefProvider | None = None,
+        specs: list[VehicleSpec] | None = None,
+        log_beliefs: bool = False,
+        takeover: MergeTakeover | None = None,
+    ) -> None:
+        self.config = config
+        self.frame = frame = load_frame(net_path)
+        self.specs = specs if specs is not None else draw_traffic(config, seeds, frame)
+        vehicle = config.vehicle
+        self.dt = config.sim.step_length_s
+        self.n_steps = round(config.sim.duration_s / self.dt)
+        speed_factor = vehicle.desired_speed_mps / config.geometry.speed_limit_mps
+        # SUMO's getAllowedSpeed: lane limit x speedFactor, capped by the type's maxSpeed (no libsumo call needed)
+        self.allowed_mps = {
+            lane_id: min(info.speed_limit_mps * speed_factor, vehicle.max_speed_mps)
+            for lane_id, info in frame.lanes.items()
+        }
+        self.provider = beliefs if beliefs is not None else make_beliefs(config, seeds, frame, log=log_beliefs)
+        self.takeover = takeover
+        if takeover is None and config.merge.takes_over:
+            self.takeover = MergeTakeover(config)
+        self.origin_of = {s.vehicle_id: s.origin for s in self.specs}
+        self.result = EpisodeResult(self.specs)
+        self.session = SumoSession(config, net_path, frame, seeds.sumo_seed)
+        self.k = -1
+        self.time_s = float("nan")
+        self.truth: dict[str, VehicleState] = {}
+        self._on_sensor: set[str] = set()
+        self._touching_before: set[tuple[str, str]] = set()
+        self._last_mode: dict[str, str] = {}
+        self._merged: set[str] = set()
+        self._removed: set[str] = set()
+
+    def __enter__(self) -> Episode:
+        self.session.__enter__()
+        for spec in self.specs:
+            self.session.add_vehicle(spec)
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.session.__exit__(*exc_info)
+
+    def allowed(self, lane_id: str) -> float:
+        """SUMO's allowed speed on a lane (v_max off every lane, after a moveToXY off the road)."""
+        return self.allowed_mps.get(lane_id, self.config.vehicle.max_speed_mps)
+
+    @property
+    def over(self) -> bool:
+        return self.k >= self.n_steps
+
+    # -- steps 1-3 ------------------------------------------------------------------------------------------
+    def advance(self) -> bool:
+        """SUMO step, truth, Hard-C checks and handovers, beliefs. False when the duration was already over."""
+        if self.over:
+            return False
+        self.k += 1
+        session, result = self.session, self.result
+        session.step()
+        t = self.time_s = session.time_s
+        truth = session.states()
+        # SUMO reports a collision in every step the two vehicles overlap (collision.action warn): count onsets
+        touching = set()
+        for c in session.collisions():
+            pair = (c.collider, c.victim)
+            touching.add(pair)
+            if pair not in self._touching_before:
+                result.collisions.append(c)
+                result.events.append((t, "collision", c.collider, c.victim, c.kind))
+        self._touching_before = touching
+        for vid in session.arrived_ids():
+            result.events.append((t, "arrival", vid, "", ""))
+        if self.takeover is not None:
+            for vid in self._merge_checks(t, truth):
+                del truth[vid]
+        self.truth = truth
+        self.provider.update(t, truth)
+        if self.k == 0 and self.config.traffic.mode == "platoon":
+            result.not_inserted = session.pending_count()
+        if self.over and self.takeover is not None:
+            for vid in list(self.takeover.active):
+                mv = self.takeover.finish(vid, self.takeover.active[vid].violation or "timeout")
+                self._record_merge_vehicle(mv)
+        return True
+
+    def _merge_checks(self, t: float, truth: dict[str, VehicleState]) -> list[str]:
+        """Hard-C on the taken-over vehicles' new poses, handback at O, takeover at P; returns removed ids."""
+        tk, result = self.takeover, self.result
+        ids = list(truth)
+        xs = np.array([s.x_m for s in truth.values()])
+        ys = np.array([s.y_m for s in truth.values()])
+        phis = np.array([s.heading_rad for s in truth.values()])
+        corners = tk.boxes_from_front(xs, ys, phis)
+        ref_xy = np.stack([xs, ys], axis=-1).reshape(-1, 2)
+        removed = []
+        for vid in list(tk.active):
+            mv = tk.active[vid]
+            if vid not in truth:  # left the net (cannot happen before O, but never crash on it)
+                self._record_merge_vehicle(tk.finish(vid, mv.violation or "timeout"))
+                continue
+            # off every lane of the net (SUMO found none for the pose) is a road-edge violation as well
+            kind = "road_edge" if truth[vid].road == OFF_ROAD else tk.hard_check(mv, ids, corners, ref_xy)
+            if kind and not mv.violation:
+                mv.violation = kind
+                result.events.append((t, "hard_violation", vid, "", kind))
+            if kind and tk.merge.on_violation == "remove":
+                self._record_merge_vehicle(tk.finish(vid, kind))
+                self.session.remove_vehicle(vid)
+                self._removed.add(vid)
+                removed.append(vid)
+                result.events.append((t, "removal", vid, "", kind))
+            elif mv.x_m >= 0.0:
+                self._record_merge_vehicle(tk.finish(vid, mv.violation or "success"))
+                self.session.set_lane_change_mode(vid, SUMO_DEFAULT_LANE_CHANGE_MODE)
+                result.events.append((t, "handover", vid, "", f"{mv.mode}->cacc"))
+        for vid, s in truth.items():
+            if (
+                vid not in tk.active
+                and vid not in tk.outcomes
+                and self.origin_of.get(vid) == "ramp"
+                and s.lane_id == self.frame.acceleration_lane_id
+            ):
+                mv = tk.take_over(vid, t, s.x_m, s.y_m, s.speed_mps, s.heading_rad)
+                self.session.set_lane_change_mode(vid, NO_LANE_CHANGE_MODE)
+                result.events.append((t, "handover", vid, "", f"cacc->{mv.mode}"))
+        return removed
+
+    def _record_merge_vehicle(self, mv: MergeVehicle) -> None:
+        self.result.merge_outcomes[mv.vehicle_id] = self.takeover.outcomes[mv.vehicle_id]
+        if mv.lateral_accels:
+            peak = max(abs(a) for a in mv.lateral_accels)
+            prev = self.result.max_abs_lateral_accel_mps2
+            self.result.max_abs_lateral_accel_mps2 = peak if math.isnan(prev) else max(prev, peak)
+
+    # -- steps 4-5 ------------------------------------------------------------------------------------------
+    def _cacc_speed(self, vid: str, s: VehicleState, believed: BeliefSet, radar: dict) -> tuple:
+        """(mode, leader id, believed gap, next speed) of SUMO's CACC on the vehicle's beliefs (step 4)."""
+        vehicle, sensor, session = self.config.vehicle, self.config.beliefs.sensor, self.session
+        request = follow_request(vid, s.projected_m, vehicle.min_gap_m, believed)
+        use_sensor = (
+            sensor.enabled
+            and vid in radar
+            and (
+                request is None
+                or believed_leader_age_s(believed, request.leader_id) * 1000.0 > sensor.staleness_threshold_ms
+                or radar[vid][1] < request.gap_m - SENSOR_GAP_TOLERANCE_M
+            )
+        )
+        if use_sensor != (vid in self._on_sensor):
+            session.set_acc_fallback(vid, use_sensor)
+            (self._on_sensor.add if use_sensor else self._on_sensor.discard)(vid)
+        if use_sensor:
+            leader_id, gap, leader_speed = radar[vid]
+            v_next = session.follow_speed(vid, s.speed_mps, gap, leader_speed, vehicle.decel_mps2, leader_id)
+            return "acc-sensor", leader_id, gap, v_next
+        if request is None:
+            v_next = free_flow_speed_mps(
+                s.speed_mps, vehicle.accel_mps2, self.dt, self.allowed(s.lane_id), vehicle.max_speed_mps
+            )
+            return "free", "", float("nan"), v_next
+        v_next = session.follow_speed(
+            vid, s.speed_mps, request.gap_m, request.leader_speed_mps, vehicle.decel_mps2, request.leader_id
+        )
+        return "cacc", request.leader_id, request.gap_m, v_next
+
+    def actuate(self, actions: Mapping[str, tuple[float, float]] | None = None) -> None:
+        """Control and actuation of every vehicle for the current step (steps 4-5)."""
+        config, vehicle, session, result = self.config, self.config.vehicle, self.session, self.result
+        t, truth, dt = self.time_s, self.truth, self.dt
+        emergency_dv = vehicle.emergency_decel_mps2 * dt
+        accel_dv = vehicle.accel_mps2 * dt
+        sensor = config.beliefs.sensor
+        radar = sensed_leaders(truth, vehicle.length_m, vehicle.min_gap_m, sensor.range_m) if sensor.enabled else {}
+        active = self.takeover.active if self.takeover is not None else {}
+        rows = result.trajectory_rows
+        nan = float("nan")
+        for vid, s in truth.items():
+            if vid not in self._last_mode:
+                session.set_speed_mode(vid, config.sim.speed_mode)
+                result.events.append((t, "insertion", vid, "", s.lane_id))
+            believed = self.provider.beliefs_of(vid)
+            mode, leader_id, gap, v_next = self._cacc_speed(vid, s, believed, radar)
+            # the limits SUMO's finalizeSpeed applies natively (and no longer enforces once the safety net is
+            # off): emergency deceleration, a_max, and the lane's allowed speed
+            v_next = min(max(v_next, s.speed_mps - emergency_dv, 0.0), s.speed_mps + accel_dv, self.allowed(s.lane_id))
+            steer = nan
+            mv = active.get(vid)
+            if mv is None:
+                session.set_speed(vid, v_next)
+            else:
+                action = None if actions is None else actions.get(vid)
+                self.takeover.command(mv, believed, v_next, action)
+                session.move_to_xy(vid, *self.takeover.front_bumper(mv))
+                mode, steer = mv.mode, mv.steers[-1]
+            result.commanded_vehicle_steps += 1
+            if self._last_mode.get(vid, mode) != mode:
+                result.events.append((t, "mode_switch", vid, leader_id, f"{self._last_mode[vid]}->{mode}"))
+            self._last_mode[vid] = mode
+            origin = self.origin_of[vid]
+            if origin == "ramp" and s.road == "MAIN" and vid not in self._merged:
+                self._merged.add(vid)
+                result.events.append((t, "merge", vid, "", s.lane_id))
+            rows.append(
+                (
+                    t, vid, origin, s.road, s.lane_id, s.projected_m, s.x_m, s.y_m, s.speed_mps, s.accel_mps2,
+                    s.heading_rad, steer, mode, leader_id, gap, s.fuel_mg_per_s, s.co2_mg_per_s,
+                )
+            )  # fmt: skip
+        result.vehicle_steps += len(truth)
+
+    def release(self, vehicle_id: str, outcome: str) -> MergeVehicle:
+        """End a taken-over vehicle's control and take it out of SUMO (the RL environment's time limit)."""
+        mv = self.takeover.finish(vehicle_id, outcome)
+        self._record_merge_vehicle(mv)
+        self.session.remove_vehicle(vehicle_id)
+        self._removed.add(vehicle_id)
+        self.truth.pop(vehicle_id, None)
+        self.result.events.append((self.time_s, "removal", vehicle_id, "", outcome))
+        return mv
+
+    def finish(self) -> EpisodeResult:
+        self.result.belief_samples = self.provider.samples
+        return self.result
+
+
 def run_episode(
     config: ExperimentConfig,
     seeds: RunSeeds,
@@ -139,107 +390,9 @@ def run_episode(
     actuation (for tests and instrumentation; it must not command vehicles). ``log_beliefs`` keeps one
     sample per (control instant, observer, target) for ``beliefs.csv``.
     """
-    frame = load_frame(net_path)
-    if specs is None:
-        specs = draw_traffic(config, seeds, frame)
-    vehicle = config.vehicle
-    dt = config.sim.step_length_s
-    n_steps = round(config.sim.duration_s / dt)
-    speed_factor = vehicle.desired_speed_mps / config.geometry.speed_limit_mps
-    # SUMO's getAllowedSpeed: lane limit x speedFactor, capped by the type's maxSpeed (no libsumo call needed)
-    allowed_mps = {
-        lane_id: min(info.speed_limit_mps * speed_factor, vehicle.max_speed_mps)
-        for lane_id, info in frame.lanes.items()
-    }
-    emergency_dv = vehicle.emergency_decel_mps2 * dt
-    accel_dv = vehicle.accel_mps2 * dt
-    provider = beliefs if beliefs is not None else make_beliefs(config, seeds, frame, log=log_beliefs)
-    sensor = config.beliefs.sensor
-    on_sensor: set[str] = set()
-    touching_before: set[tuple[str, str]] = set()
-    origin_of = {s.vehicle_id: s.origin for s in specs}
-    result = EpisodeResult(specs)
-    rows = result.trajectory_rows
-    last_mode: dict[str, str] = {}
-    merged: set[str] = set()
-    nan = float("nan")
-
-    with SumoSession(config, net_path, frame, seeds.sumo_seed) as session:
-        for spec in specs:
-            session.add_vehicle(spec)
-        for k in range(n_steps + 1):
-            session.step()
-            t = session.time_s
-            truth = session.states()
-            # SUMO reports a collision in every step the two vehicles overlap (collision.action warn): count onsets
-            touching = set()
-            for c in session.collisions():
-                pair = (c.collider, c.victim)
-                touching.add(pair)
-                if pair not in touching_before:
-                    result.collisions.append(c)
-                    result.events.append((t, "collision", c.collider, c.victim, c.kind))
-            touching_before = touching
-            for vid in session.arrived_ids():
-                result.events.append((t, "arrival", vid, "", ""))
-            provider.update(t, truth)
-            radar = sensed_leaders(truth, vehicle.length_m, vehicle.min_gap_m, sensor.range_m) if sensor.enabled else {}
-            for vid, s in truth.items():
-                if vid not in last_mode:
-                    session.set_speed_mode(vid, config.sim.speed_mode)
-                    result.events.append((t, "insertion", vid, "", s.lane_id))
-                believed = provider.beliefs_of(vid)
-                request = follow_request(vid, s.projected_m, vehicle.min_gap_m, believed)
-                use_sensor = (
-                    sensor.enabled
-                    and vid in radar
-                    and (
-                        request is None
-                        or believed_leader_age_s(believed, request.leader_id) * 1000.0 > sensor.staleness_threshold_ms
-                        or radar[vid][1] < request.gap_m - SENSOR_GAP_TOLERANCE_M
-                    )
-                )
-                if use_sensor != (vid in on_sensor):
-                    session.set_acc_fallback(vid, use_sensor)
-                    (on_sensor.add if use_sensor else on_sensor.discard)(vid)
-                if use_sensor:
-                    leader_id, gap, leader_speed = radar[vid]
-                    mode = "acc-sensor"
-                    v_next = session.follow_speed(vid, s.speed_mps, gap, leader_speed, vehicle.decel_mps2, leader_id)
-                elif request is None:
-                    mode, leader_id, gap = "free", "", nan
-                    v_next = free_flow_speed_mps(
-                        s.speed_mps, vehicle.accel_mps2, dt, allowed_mps[s.lane_id], vehicle.max_speed_mps
-                    )
-                else:
-                    mode, leader_id, gap = "cacc", request.leader_id, request.gap_m
-                    v_next = session.follow_speed(
-                        vid, s.speed_mps, request.gap_m, request.leader_speed_mps, vehicle.decel_mps2, request.leader_id
-                    )
-                # the limits SUMO's finalizeSpeed applies natively (and no longer enforces once the safety net is
-                # off): emergency deceleration, a_max, and the lane's allowed speed
-                v_next = min(
-                    max(v_next, s.speed_mps - emergency_dv, 0.0), s.speed_mps + accel_dv, allowed_mps[s.lane_id]
-                )
-                session.set_speed(vid, v_next)
-                result.commanded_vehicle_steps += 1
-                if last_mode.get(vid, mode) != mode:
-                    result.events.append((t, "mode_switch", vid, leader_id, f"{last_mode[vid]}->{mode}"))
-                last_mode[vid] = mode
-                origin = origin_of[vid]
-                if origin == "ramp" and s.road == "MAIN" and vid not in merged:
-                    merged.add(vid)
-                    result.events.append((t, "merge", vid, "", s.lane_id))
-                rows.append(
-                    (
-                        t, vid, origin, s.road, s.lane_id, s.projected_m, s.x_m, s.y_m, s.speed_mps, s.accel_mps2,
-                        s.heading_rad, nan, mode, leader_id, gap, s.fuel_mg_per_s, s.co2_mg_per_s,
-                    )
-                )  # fmt: skip
-            result.vehicle_steps += len(truth)
+    with Episode(config, seeds, net_path, beliefs=beliefs, specs=specs, log_beliefs=log_beliefs) as ep:
+        while ep.advance():
+            ep.actuate()
             if on_step is not None:
-                on_step(session, t)
-            if k == 0 and config.traffic.mode == "platoon":
-                result.not_inserted = session.pending_count()
-    result.belief_samples = provider.samples
-    return result
+                on_step(ep.session, ep.time_s)
+    return ep.finish()

@@ -30,14 +30,39 @@ def summary_of(config: ExperimentConfig, seed: int, result: EpisodeResult, traj:
         not_inserted=result.not_inserted,
         since_s=since,
     )
+    row.update(merge_metrics(config, result))
     b = config.beliefs
     row.update(belief_metrics(result.belief_samples, b.aoi_thresholds_ms, b.error_thresholds_m, b.distances_m))
     return row
 
 
+#: Merge-takeover columns of summary.csv (empty with merge.controller = "sumo-lc"; see docs/rl.md).
+MERGE_COLUMNS = (
+    "merge_successes",
+    "merge_hard_collisions",
+    "merge_road_edge_violations",
+    "merge_timeouts",
+    "max_abs_lateral_accel_mps2",
+)
+
+
+def merge_metrics(config: ExperimentConfig, result: EpisodeResult) -> dict[str, object]:
+    """Per-vehicle outcomes of the taken-over merging vehicles (None for sumo-lc, which has no takeover)."""
+    if not config.merge.takes_over:
+        return dict.fromkeys(MERGE_COLUMNS)
+    outcomes = list(result.merge_outcomes.values())
+    return {
+        "merge_successes": outcomes.count("success"),
+        "merge_hard_collisions": outcomes.count("collision"),
+        "merge_road_edge_violations": outcomes.count("road_edge"),
+        "merge_timeouts": outcomes.count("timeout"),
+        "max_abs_lateral_accel_mps2": result.max_abs_lateral_accel_mps2,
+    }
+
+
 def summary_columns(config: ExperimentConfig) -> list[str]:
     b = config.beliefs
-    return [*SUMMARY_COLUMNS, *metric_columns(b.aoi_thresholds_ms, b.error_thresholds_m, b.distances_m)]
+    return [*SUMMARY_COLUMNS, *MERGE_COLUMNS, *metric_columns(b.aoi_thresholds_ms, b.error_thresholds_m, b.distances_m)]
 
 
 def run_to_folder(config: ExperimentConfig, seed: int, out_dir: Path, log_beliefs: bool = False) -> dict[str, object]:

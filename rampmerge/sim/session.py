@@ -12,6 +12,7 @@ at t = 0 exactly where they were drawn.
 from __future__ import annotations
 
 import logging
+import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,7 @@ from pathlib import Path
 from rampmerge.config import ExperimentConfig
 from rampmerge.errors import SumoError
 from rampmerge.nets.frame import NetFrame, heading_rad, to_paper_xy
+from rampmerge.nets.geometry import SUMO_OFFSET_M
 from rampmerge.sim.vtypes import VTYPE_ID, vtype_xml
 from rampmerge.sumo_tools import INSTALL_HINT, check_versions, sumo_binary
 from rampmerge.traffic import ROUTES, VehicleSpec
@@ -26,6 +28,9 @@ from rampmerge.traffic import ROUTES, VehicleSpec
 log = logging.getLogger(__name__)
 
 _live_session: SumoSession | None = None
+
+#: Road label of a vehicle SUMO could not map onto any lane (only after ``moveToXY`` far off the road).
+OFF_ROAD = "OFFROAD"
 
 
 def _libsumo():
@@ -175,18 +180,20 @@ class SumoSession:
             lane_id = r[tc.VAR_LANE_ID]
             lane_pos = r[tc.VAR_LANEPOSITION]
             x, y = to_paper_xy(*r[tc.VAR_POSITION])
+            on_lane = lane_id in frame.lanes
             out[vid] = VehicleState(
                 vid,
                 lane_id,
                 r[tc.VAR_LANE_INDEX],
                 lane_pos,
-                frame.projected_m(lane_id, lane_pos),
+                # a vehicle placed by moveToXY where SUMO finds no lane has lane "": its x stands in
+                frame.projected_m(lane_id, lane_pos) if on_lane else x,
                 x,
                 y,
                 r[tc.VAR_SPEED],
                 r[tc.VAR_ACCELERATION],
                 heading_rad(r[tc.VAR_ANGLE]),
-                frame.road_label(lane_id),
+                frame.road_label(lane_id) if on_lane else OFF_ROAD,
                 r[tc.VAR_FUELCONSUMPTION],
                 r[tc.VAR_CO2EMISSION],
             )
@@ -239,3 +246,25 @@ class SumoSession:
 
     def set_speed_mode(self, vehicle_id: str, speed_mode: int) -> None:
         self._ls.vehicle.setSpeedMode(vehicle_id, speed_mode)
+
+    def set_lane_change_mode(self, vehicle_id: str, mode: int) -> None:
+        """SUMO's lane-change mode bitset (0: no lane changes of SUMO's own; 1621: SUMO's default)."""
+        self._ls.vehicle.setLaneChangeMode(vehicle_id, mode)
+
+    def move_to_xy(self, vehicle_id: str, x_m: float, y_m: float, heading_rad: float) -> None:
+        """Place a vehicle's front bumper at paper (x, y) with heading Phi for SUMO's next step.
+
+        ``keepRoute=2`` maps the vehicle onto the nearest lane of the whole net without snapping its
+        position, so SUMO keeps its (sublane) occupancy and other vehicles see it as leader or follower;
+        SUMO then reports the displacement over the step as its speed. SUMO's angle is clockwise from north.
+        """
+        angle_deg = 90.0 - math.degrees(heading_rad)
+        self._ls.vehicle.moveToXY(
+            vehicle_id, "", -1, x_m + SUMO_OFFSET_M[0], y_m + SUMO_OFFSET_M[1], angle=angle_deg, keepRoute=2
+        )
+
+    def remove_vehicle(self, vehicle_id: str) -> None:
+        """Take a vehicle out of the simulation (RL training: failure termination)."""
+        # unsubscribe first: libsumo 1.28 fails the next step on a subscription to a removed vehicle
+        self._ls.vehicle.unsubscribe(vehicle_id)
+        self._ls.vehicle.remove(vehicle_id)

@@ -1,0 +1,231 @@
+"""The SUMO-backed merge environment: :class:`rampmerge.rl.protocol.MergeEnv` on top of the traffic loop.
+
+Numpy and the loop only (no torch): one :class:`rampmerge.sim.loop.Episode` per ``reset(seed)``, the paper's
+scenario (``ExperimentConfig``) with ``merge.controller = "rl"`` and ``merge.on_violation = "remove"``
+forced. Every ramp vehicle taken over at P is an agent and gets the lowest free slot (when all
+``n_slots`` are busy it falls back to CACC-TP for its whole merge; with the default 8 slots and the paper's
+densities, at most 7 ramp vehicles exist, so this never happens). Observations come from the loop's
+belief provider: ground truth with the default ``beliefs.mode = "perfect"`` (training, as in the paper).
+
+Per decision step: ``actuate`` with the slots' actions, then ``advance`` (SUMO step, Hard-C, handback).
+A vehicle ends with
+
+* ``success`` (terminated, r2): its rear axle reached O without a violation;
+* ``collision`` / ``road_edge`` (terminated, r1): a Hard-C violation; the loop removes it from SUMO;
+* ``timeout`` (truncated, r3): ``vehicle_timeout_s`` under RL control, or the episode's end; the vehicle is
+  removed from SUMO.
+
+Steps with no agent in any slot are simulated without a decision. The episode is over at
+``sim.duration_s`` or, with ``end_when_merged``, once every ramp vehicle has finished.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rampmerge.config import ExperimentConfig, MergeConfig
+from rampmerge.config_io import require
+from rampmerge.control import mdp, reward
+from rampmerge.rl.protocol import StepResult
+from rampmerge.seeding import split_seed
+from rampmerge.sim.loop import Episode, resolve_net
+from rampmerge.sim.merge import MergeTakeover, MergeVehicle
+
+
+@dataclass(frozen=True)
+class SumoEnvConfig:
+    """The RL view of the SUMO scenario."""
+
+    n_slots: int = 8
+    """Agent slots (the most RL vehicles at once)."""
+    vehicle_timeout_s: float = 30.0
+    """A vehicle still under RL control after this long is truncated and removed (s)."""
+    end_when_merged: bool = True
+    """End the episode once every ramp vehicle has finished (saves simulating main-road traffic alone)."""
+    reward: reward.RewardConfig = field(default_factory=reward.RewardConfig)
+
+    def __post_init__(self) -> None:
+        require(self.n_slots >= 1, "env.n_slots", self.n_slots, ">= 1")
+        require(self.vehicle_timeout_s > 0, "env.vehicle_timeout_s", self.vehicle_timeout_s, "> 0")
+
+
+def training_scenario(config: ExperimentConfig) -> ExperimentConfig:
+    """``config`` with RL takeover and removal on violation (the policy comes from the trainer)."""
+    merge = dataclasses.replace(config.merge, controller="rl", policy=config.merge.policy or "(trainer)")
+    merge = dataclasses.replace(merge, on_violation="remove")
+    return dataclasses.replace(config, merge=merge)
+
+
+class _SlotTakeover(MergeTakeover):
+    def __init__(self, config: ExperimentConfig, env: SumoMergeEnv) -> None:
+        super().__init__(config, load_policy=False)
+        self._env = env
+
+    def accepts_rl(self, vehicle_id: str) -> bool:
+        return self._env._claim_slot(vehicle_id)
+
+
+class SumoMergeEnv:
+    """SUMO merge environment with ``n_slots`` agent slots (see the module docstring)."""
+
+    obs_dim = mdp.OBS_DIM
+
+    def __init__(self, config: ExperimentConfig | None = None, env_config: SumoEnvConfig | None = None) -> None:
+        self.config = training_scenario(config or ExperimentConfig())
+        self.env_config = env_config or SumoEnvConfig()
+        self.n_slots = self.env_config.n_slots
+        self._net = resolve_net(self.config)
+        g, m = self.config.geometry, self.config.merge
+        self._geo = reward.RewardGeometry(g.merging_length_m, g.adjusting_length_m, g.lane_width_m)
+        steer = np.radians(m.max_steer_deg)
+        v = self.config.vehicle
+        self._limits = reward.ActionLimits(-v.decel_mps2, v.accel_mps2, -steer, steer)
+        self._episode: Episode | None = None
+        self._slots: list[MergeVehicle | None] = [None] * self.n_slots
+        self._pending: list[str] = []
+        self.env_steps = 0
+        self.sim_steps = 0
+
+    @property
+    def merge(self) -> MergeConfig:
+        return self.config.merge
+
+    # -- slots ---------------------------------------------------------------------------------------------
+    def _claim_slot(self, vehicle_id: str) -> bool:
+        taken = sum(s is not None for s in self._slots) + len(self._pending)
+        if taken >= self.n_slots:
+            return False
+        self._pending.append(vehicle_id)
+        return True
+
+    def _fill_slots(self) -> None:
+        tk = self._episode.takeover
+        for vid in self._pending:
+            if vid in tk.active:
+                self._slots[self._slots.index(None)] = tk.active[vid]
+        self._pending = []
+
+    def _valid(self) -> NDArray[np.bool_]:
+        return np.array([s is not None for s in self._slots])
+
+    def _observe_all(self) -> NDArray[np.float64]:
+        obs = np.zeros((self.n_slots, self.obs_dim))
+        ep = self._episode
+        for i, mv in enumerate(self._slots):
+            if mv is not None:
+                obs[i] = ep.takeover.observe(mv, ep.provider.beliefs_of(mv.vehicle_id))[0]
+        return obs
+
+    def _ramp_done(self) -> bool:
+        ep = self._episode
+        n_ramp = sum(s.origin == "ramp" for s in ep.specs) - ep.result.not_inserted
+        return len(ep.takeover.outcomes) >= n_ramp
+
+    def _episode_over(self) -> bool:
+        ep = self._episode
+        return ep.over or (self.env_config.end_when_merged and self._ramp_done())
+
+    def _advance(self) -> None:
+        self._episode.advance()
+        self.sim_steps += 1
+        self._fill_slots()
+
+    def _skip_to_decision(self) -> None:
+        """Simulate steps without a decision until some slot holds a vehicle or the episode is over."""
+        while not self._valid().any() and not self._episode_over():
+            self._episode.actuate({})
+            self._advance()
+
+    # -- protocol ------------------------------------------------------------------------------------------
+    def close(self) -> None:
+        if self._episode is not None:
+            self._episode.__exit__(None, None, None)
+            self._episode = None
+
+    def reset(self, seed: int) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        self.close()
+        self._slots = [None] * self.n_slots
+        self._pending = []
+        ep = Episode(self.config, split_seed(seed), self._net, takeover=_SlotTakeover(self.config, self))
+        self._episode = ep.__enter__()
+        self._advance()
+        self._skip_to_decision()
+        return self._observe_all(), self._valid()
+
+    def step(self, actions: NDArray[np.float64]) -> StepResult:
+        ep = self._episode
+        tk = ep.takeover
+        s = self.n_slots
+        actions = np.asarray(actions, dtype=np.float64).reshape(s, 2)
+        acting = [(i, mv) for i, mv in enumerate(self._slots) if mv is not None]
+        ep.actuate({mv.vehicle_id: (float(actions[i, 0]), float(actions[i, 1])) for i, mv in acting})
+        self.env_steps += 1
+        self._advance()
+        rewards = np.zeros(s)
+        terminated = np.zeros(s, dtype=bool)
+        truncated = np.zeros(s, dtype=bool)
+        outcome = [""] * s
+        terms: list[dict[str, float]] = [{} for _ in range(s)]
+        next_obs = np.zeros((s, self.obs_dim))
+        episode_over = self._episode_over()
+        rc = self.env_config.reward
+        for i, mv in acting:
+            vid = mv.vehicle_id
+            if vid in tk.active and (episode_over or ep.time_s - mv.since_s >= self.env_config.vehicle_timeout_s):
+                ep.release(vid, "timeout")
+            believed = ep.provider.beliefs_of(vid)
+            obs, leader, follower = tk.observe(mv, believed)
+            next_obs[i] = obs
+            st = mv.state
+            x, y, phi = float(st.x_m[0]), float(st.y_m[0]), float(st.heading_rad[0])
+            y_front = y + self.merge.wheelbase_m * np.sin(phi)
+            result = tk.outcomes.get(vid, "")
+            if result in ("collision", "road_edge"):
+                t = reward.failure_terms(x, y, y_front, rc)
+                terminated[i] = True
+            elif result == "success":
+                t = reward.success_terms(y, phi, mv.accels, mv.steers, rc)
+                terminated[i] = True
+            else:
+                t = reward.running_terms(
+                    x_m=x,
+                    y_rear_m=y,
+                    y_front_m=y_front,
+                    speed_mps=float(st.speed_mps[0]),
+                    heading_rad=phi,
+                    prev_heading_rad=mv.prev_heading_rad,
+                    accel_mps2=mv.last_accel_mps2,
+                    steer_rad=mv.steers[-1],
+                    leader=leader,
+                    follower=follower,
+                    cfg=rc,
+                    geo=self._geo,
+                    limits=self._limits,
+                )
+                truncated[i] = result == "timeout"
+            outcome[i] = result
+            rewards[i] = t["total"]
+            terms[i] = t
+            if result:
+                self._slots[i] = None
+        if not episode_over:
+            self._skip_to_decision()
+            episode_over = self._episode_over()
+        if episode_over:
+            # vehicles that got a slot in this very step never acted: free them without a transition
+            self._slots = [None] * s
+        return StepResult(
+            next_obs=next_obs,
+            reward=rewards,
+            terminated=terminated,
+            truncated=truncated,
+            outcome=tuple(outcome),
+            obs=self._observe_all(),
+            valid=self._valid(),
+            episode_over=episode_over,
+            terms=tuple(terms),
+        )

@@ -1,0 +1,112 @@
+"""``rampmerge train``: PPO on the SUMO merge environment, configured by one TOML file.
+
+The file has four parts, each validated like the rest of the config (unknown keys rejected):
+
+    workers = 2          # env worker processes (one libsumo each); 1 runs the env in-process
+    [ppo]                # rampmerge.rl.ppo.PPOConfig (iterations, frames_per_batch, lr, seed, network...)
+    [env]                # rampmerge.rl.sumo_env.SumoEnvConfig (n_slots, vehicle_timeout_s, [env.reward])
+    [scenario]           # rampmerge.config.ExperimentConfig: the traffic scenario (default: the paper's)
+
+Outputs in ``--out``: ``progress.csv`` (one row per iteration), ``checkpoint.pt`` (after every iteration,
+``torch.save(state_dict)``, loaded with ``weights_only=True``; a rerun resumes from it), ``policy.npz`` (the
+exported actor, rewritten after every iteration) and ``train_config.toml`` (the resolved config).
+"""
+
+from __future__ import annotations
+
+import functools
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rampmerge.config import ExperimentConfig
+from rampmerge.config_io import from_mapping, require, to_mapping
+from rampmerge.errors import ConfigError
+from rampmerge.rl.parallel_env import ParallelMergeEnv, _AutoReset
+from rampmerge.rl.ppo import PPOConfig
+from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
+
+POLICY_NAME = "policy.npz"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run on SUMO."""
+
+    workers: int = 2
+    """Env worker processes (one SUMO each); 1 runs the env in the trainer's process."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    env: SumoEnvConfig = field(default_factory=SumoEnvConfig)
+    scenario: ExperimentConfig = field(default_factory=ExperimentConfig)
+
+    def __post_init__(self) -> None:
+        require(1 <= self.workers <= 64, "workers", self.workers, "1 .. 64")
+
+
+def load_train_config(path: str | Path | None) -> TrainConfig:
+    if path is None:
+        return TrainConfig()
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError("--config", str(p), "an existing TOML file")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("--config", str(p), f"valid TOML ({exc})") from None
+    return from_mapping(TrainConfig, data)
+
+
+def make_env(scenario: ExperimentConfig, env_config: SumoEnvConfig) -> SumoMergeEnv:
+    return SumoMergeEnv(scenario, env_config)
+
+
+def env_factory(cfg: TrainConfig) -> Any:
+    """A callable building the trainer's env: a ParallelMergeEnv, or the autoresetting env in-process."""
+    factory = functools.partial(make_env, cfg.scenario, cfg.env)
+    if cfg.workers == 1:
+        return lambda: _AutoReset(factory(), 0)
+    return lambda: ParallelMergeEnv(factory, cfg.workers)
+
+
+def train_from_config(cfg: TrainConfig, out_dir: Path, on_iteration=None) -> Path:
+    """Train (resuming from ``out_dir/checkpoint.pt`` if present) and export ``policy.npz``; returns its path."""
+    import tomli_w
+
+    from rampmerge.rl import ppo
+    from rampmerge.rl.export import export_actor_npz
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "train_config.toml").write_text(tomli_w.dumps(_plain(to_mapping(cfg))))
+    policy = out_dir / POLICY_NAME
+
+    made: list = []
+
+    def factory():
+        env = env_factory(cfg)()
+        made.append(env)
+        return env
+
+    try:
+        trainer = ppo.train(
+            factory,
+            cfg.ppo,
+            out_dir,
+            resume=True,
+            on_iteration=on_iteration,
+            on_save=lambda t: export_actor_npz(t.actor, cfg.ppo.network, policy),
+        )
+    finally:
+        for env in made:
+            close = getattr(env, "close", None) or getattr(getattr(env, "env", None), "close", None)
+            if close is not None:
+                close()
+    export_actor_npz(trainer.actor, cfg.ppo.network, policy)
+    return policy
+
+
+def _plain(value: Any) -> Any:
+    """TOML cannot hold None: drop such keys."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items() if v is not None}
+    return value

@@ -1,0 +1,266 @@
+"""Merge takeover: a ramp vehicle driven by CACC-TP or the RL policy from P to O (numpy only, no libsumo).
+
+The loop (:mod:`rampmerge.sim.loop`) owns the order of a step; this module holds what the takeover adds:
+
+* **At P** (the first step a ramp vehicle is on the acceleration lane proper; netconvert's junction at P
+  ends at front-bumper x = -173.3 m) the vehicle's bicycle state is initialised from SUMO's truth
+  (front bumper -> rear axle, SUMO's heading and speed, steer 0) and SUMO's lane changing is switched off.
+* **Each step** the controller gives (a, delta); :func:`rampmerge.control.bicycle.step` integrates it and
+  the loop applies the pose with ``moveToXY(keepRoute=2)`` at the front bumper (SUMO's reference point).
+  The bicycle state is authoritative: SUMO places the vehicle exactly there (a test pins it).
+* **Hard-C** after every SUMO step: SAT of the body rectangle against every vehicle within
+  ``merge.collision_range_m`` (their boxes from SUMO's truth), and the road-edge check. SUMO's own collision
+  detection stays on beside it.
+* **At O** (rear axle x >= 0) the vehicle is handed back to CACC and SUMO's default lane-change mode.
+  Success means it got there with no Hard-C violation (with L = l the whole body is then past O, so it is
+  inside the main lane).
+
+Longitudinal command: the RL action's a, or, for CACC-TP and ``merge.lateral_only``, SUMO's CACC follow
+speed turned into a = (v_cacc - v) / dT.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rampmerge.config import ExperimentConfig, MergeConfig
+from rampmerge.control import bicycle, collision, mdp, two_point
+from rampmerge.control.policy_numpy import NumpyPolicy
+from rampmerge.control.reward import Neighbour
+from rampmerge.errors import ConfigError
+from rampmerge.sim.beliefs import BeliefSet
+
+#: SUMO's default lane-change mode (restored at O) and "no lane changes of SUMO's own" (during takeover).
+SUMO_DEFAULT_LANE_CHANGE_MODE = 1621
+NO_LANE_CHANGE_MODE = 0
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def resolve_policy_path(path: str) -> Path:
+    """``merge.policy`` as given, else relative to the repository root (so shipped ``models/`` work anywhere)."""
+    p = Path(path)
+    if p.is_file() or p.is_absolute():
+        return p
+    return REPO_ROOT / p
+
+
+def bicycle_config(config: ExperimentConfig) -> bicycle.BicycleConfig:
+    m, v = config.merge, config.vehicle
+    return bicycle.BicycleConfig(
+        wheelbase_m=m.wheelbase_m,
+        length_m=v.length_m,
+        width_m=v.width_m,
+        step_s=config.sim.step_length_s,
+        max_speed_mps=v.max_speed_mps,
+        min_accel_mps2=-v.decel_mps2,
+        max_accel_mps2=v.accel_mps2,
+        max_steer_deg=m.max_steer_deg,
+        max_steer_rate_deg_per_s=m.max_steer_rate_deg_per_s or None,
+        steering_law=m.steering_law,
+    )
+
+
+def two_point_config(config: ExperimentConfig) -> two_point.TwoPointConfig:
+    m, g = config.merge, config.geometry
+    return two_point.TwoPointConfig(
+        near_distance_m=m.near_distance_m,
+        far_distance_m=m.far_distance_m,
+        k_far=m.k_far,
+        k_near=m.k_near,
+        k_integral=m.k_integral,
+        step_s=config.sim.step_length_s,
+        max_steer_deg=m.max_steer_deg,
+        lane_width_m=g.lane_width_m,
+        lane_change_start_x_m=g.x_p_m,
+        lane_change_length_m=m.lane_change_length_m,
+    )
+
+
+@dataclass
+class MergeVehicle:
+    """One taken-over vehicle: its bicycle state and what the reward and the metrics need."""
+
+    vehicle_id: str
+    mode: str
+    """"rl" or "cacc-tp"."""
+    state: bicycle.BicycleState
+    since_s: float
+    tp: two_point.TwoPointState | None = None
+    prev_heading_rad: float = 0.0
+    """Heading before the last bicycle step (r_theta's Phi')."""
+    last_accel_mps2: float = 0.0
+    """The last applied (clipped) acceleration."""
+    accels: list[float] = field(default_factory=list)
+    steers: list[float] = field(default_factory=list)
+    lateral_accels: list[float] = field(default_factory=list)
+    violation: str = ""
+    """First Hard-C violation ("collision" or "road_edge"), "" while none."""
+
+    @property
+    def x_m(self) -> float:
+        return float(self.state.x_m[0])
+
+
+class MergeTakeover:
+    """State of every taken-over vehicle of one episode, and the pure parts of its control."""
+
+    def __init__(self, config: ExperimentConfig, policy: NumpyPolicy | None = None, load_policy: bool = True) -> None:
+        self.config = config
+        self.merge: MergeConfig = config.merge
+        self.bicycle = bicycle_config(config)
+        self.two_point = two_point_config(config)
+        self.road = collision.RoadArea.from_geometry(config.geometry, self.merge.ramp_tail_m)
+        self.observation = mdp.ObservationConfig(wheelbase_m=self.merge.wheelbase_m)
+        self.length_m = config.vehicle.length_m
+        self.width_m = config.vehicle.width_m
+        if policy is None and self.merge.controller == "rl" and load_policy:
+            path = resolve_policy_path(self.merge.policy)
+            if not path.is_file():
+                raise ConfigError("merge.policy", self.merge.policy, "an existing .npz exported by rampmerge.rl")
+            policy = NumpyPolicy.load(path)
+        self.policy = policy
+        self.active: dict[str, MergeVehicle] = {}
+        self.outcomes: dict[str, str] = {}
+        """Finished vehicles: "success", "collision", "road_edge" (first violation), "timeout" (episode end)."""
+
+    # -- geometry ----------------------------------------------------------------------------------------
+    def rear_axle(self, x_m: float, y_m: float, heading_rad: float) -> tuple[float, float]:
+        x, y = bicycle.rear_axle_from_front_bumper(x_m, y_m, heading_rad, self.length_m, self.merge.wheelbase_m)
+        return float(x), float(y)
+
+    def front_bumper(self, mv: MergeVehicle) -> tuple[float, float, float]:
+        st = mv.state
+        x, y = bicycle.front_bumper_from_rear_axle(
+            st.x_m, st.y_m, st.heading_rad, self.length_m, self.merge.wheelbase_m
+        )
+        return float(x[0]), float(y[0]), float(st.heading_rad[0])
+
+    def boxes_from_front(self, x_m: NDArray, y_m: NDArray, heading_rad: NDArray) -> NDArray[np.float64]:
+        """Body rectangles (n, 4, 2) of vehicles given by front-bumper positions (SUMO's reference point)."""
+        half = 0.5 * self.length_m
+        return collision.box_corners(
+            x_m - half * np.cos(heading_rad), y_m - half * np.sin(heading_rad), heading_rad, self.length_m, self.width_m
+        )
+
+    def box_of(self, mv: MergeVehicle) -> NDArray[np.float64]:
+        st = mv.state
+        cx, cy = bicycle.body_centre_from_rear_axle(st.x_m, st.y_m, st.heading_rad, self.merge.wheelbase_m)
+        # with overhangs split evenly the body centre lies L / 2 ahead of the rear axle
+        return collision.box_corners(cx, cy, st.heading_rad, self.length_m, self.width_m)[0]
+
+    # -- takeover ------------------------------------------------------------------------------------------
+    def take_over(
+        self, vehicle_id: str, time_s: float, x_m: float, y_m: float, speed_mps: float, heading: float
+    ) -> MergeVehicle:
+        mode = "rl" if self.merge.controller == "rl" and self.accepts_rl(vehicle_id) else "cacc-tp"
+        xr, yr = self.rear_axle(x_m, y_m, heading)
+        state = bicycle.BicycleState.of(xr, yr, speed_mps, heading, 0.0)
+        tp = two_point.initial_state(xr, yr, heading, self.merge.wheelbase_m, self.two_point)
+        mv = MergeVehicle(vehicle_id, mode, state, time_s, tp=tp, prev_heading_rad=heading)
+        self.active[vehicle_id] = mv
+        return mv
+
+    def accepts_rl(self, vehicle_id: str) -> bool:
+        """Whether a new vehicle can be driven by RL; the RL environment overrides it when its slots are full
+        (the vehicle then falls back to CACC-TP)."""
+        return True
+
+    def hard_check(self, mv: MergeVehicle, ids: list[str], corners: NDArray, ref_xy: NDArray) -> str:
+        """ "collision", "road_edge" or "" for the vehicle's current pose (collision wins)."""
+        box = self.box_of(mv)
+        st = mv.state
+        near = [
+            i
+            for i, vid in enumerate(ids)
+            if vid != mv.vehicle_id
+            and math.hypot(ref_xy[i, 0] - st.x_m[0], ref_xy[i, 1] - st.y_m[0]) <= self.merge.collision_range_m
+        ]
+        if near and collision.vehicles_collide(box, corners[near]).any():
+            return "collision"
+        if collision.road_edge_violation(box, self.road, self.merge.road_edge_check):
+            return "road_edge"
+        return ""
+
+    # -- observation -----------------------------------------------------------------------------------------
+    def others_of(self, mv: MergeVehicle, believed: BeliefSet) -> mdp.Kinematics:
+        """Every believed vehicle but the ego, as rear-axle kinematics (beliefs carry front-bumper positions)."""
+        rows = [b for b in believed.beliefs if b.vehicle_id != mv.vehicle_id]
+        if not rows:
+            return mdp.Kinematics.of(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
+        x = np.array([b.x_m for b in rows])
+        y = np.array([b.y_m for b in rows])
+        phi = np.array([b.heading_rad for b in rows])
+        xr, yr = bicycle.rear_axle_from_front_bumper(x, y, phi, self.length_m, self.merge.wheelbase_m)
+        return mdp.Kinematics.of(xr, yr, np.array([b.speed_mps for b in rows]), phi)
+
+    def observe(
+        self, mv: MergeVehicle, believed: BeliefSet
+    ) -> tuple[NDArray[np.float64], Neighbour | None, Neighbour | None]:
+        """Normalised observation (9,) and the believed leader / follower (for the reward)."""
+        st = mv.state
+        ego = mdp.Kinematics.of(st.x_m, st.y_m, st.speed_mps, st.heading_rad)
+        others = self.others_of(mv, believed)
+        obs, nb = mdp.build_observation(ego, others, self.observation)
+
+        def neighbour(j: int) -> Neighbour | None:
+            if j < 0:
+                return None
+            return Neighbour(float(others.x_m[j]), float(others.speed_mps[j]), float(others.heading_rad[j]))
+
+        return obs[0], neighbour(int(nb.leader[0])), neighbour(int(nb.follower[0]))
+
+    # -- control ----------------------------------------------------------------------------------------------
+    def command(
+        self,
+        mv: MergeVehicle,
+        believed: BeliefSet,
+        cacc_speed_mps: float | None,
+        action: tuple[float, float] | None,
+    ) -> None:
+        """Advance ``mv``'s bicycle state by one step under its controller.
+
+        ``cacc_speed_mps`` is SUMO's CACC answer for the vehicle (needed by CACC-TP and lateral-only RL);
+        ``action`` is an external (a, delta) for RL (training), else the policy acts on the observation.
+        """
+        st = mv.state
+        dt = self.bicycle.step_s
+        v = float(st.speed_mps[0])
+        cacc_accel = None if cacc_speed_mps is None else (cacc_speed_mps - v) / dt
+        if mv.mode == "cacc-tp":
+            steer, mv.tp = two_point.steer(
+                mv.tp, st.x_m, st.y_m, st.heading_rad, self.merge.wheelbase_m, self.two_point
+            )
+            accel = cacc_accel
+            steer_cmd = float(steer[0])
+        else:
+            if action is None:
+                obs, _, _ = self.observe(mv, believed)
+                action = tuple(float(u) for u in self.policy.act(obs))
+            accel, steer_cmd = action
+            if self.merge.lateral_only:
+                accel = cacc_accel
+        mv.prev_heading_rad = float(st.heading_rad[0])
+        new = bicycle.step(st, accel, steer_cmd, self.bicycle)
+        mv.last_accel_mps2 = float(np.clip(accel, self.bicycle.min_accel_mps2, self.bicycle.max_accel_mps2))
+        mv.state = new
+        mv.accels.append(mv.last_accel_mps2)
+        mv.steers.append(float(new.steer_rad[0]))
+        mv.lateral_accels.append(float(bicycle.lateral_accel_mps2(v, new.steer_rad[0], self.bicycle)))
+
+    def finish(self, vehicle_id: str, outcome: str) -> MergeVehicle:
+        mv = self.active.pop(vehicle_id)
+        self.outcomes[vehicle_id] = outcome
+        return mv
+
+
+def outcome_counts(outcomes: Mapping[str, str]) -> dict[str, int]:
+    """Per-vehicle outcome counts (success, collision, road_edge, timeout)."""
+    values = list(outcomes.values())
+    return {k: values.count(k) for k in ("success", "collision", "road_edge", "timeout")}

@@ -1,0 +1,145 @@
+"""Merge takeover in the loop: CACC-TP baseline, moveToXY = bicycle pose, handover at P and back at O, RL env."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rampmerge.config import config_from_dict
+from rampmerge.errors import ConfigError
+from rampmerge.seeding import split_seed
+from rampmerge.sim.loop import Episode, run_episode
+from rampmerge.sim.merge import MergeTakeover
+
+CACC_TP = {"merge": {"controller": "cacc-tp"}}
+
+
+@pytest.fixture(scope="module")
+def cacc_tp_run(default_net):
+    config = config_from_dict(CACC_TP)
+    return config, run_episode(config, split_seed(1), default_net)
+
+
+def test_cacc_tp_merges_every_ramp_vehicle_without_violation(cacc_tp_run):
+    _, result = cacc_tp_run
+    ramp = {s.vehicle_id for s in result.specs if s.origin == "ramp"}
+    assert set(result.merge_outcomes) == ramp and len(ramp) >= 5
+    assert set(result.merge_outcomes.values()) == {"success"}
+    assert not [e for e in result.events if e[1] in ("hard_violation", "collision")]
+    assert result.collisions == []
+
+
+def test_handover_at_p_and_back_to_cacc_at_o(cacc_tp_run, default_frame):
+    config, result = cacc_tp_run
+    for vid in result.merge_outcomes:
+        events = [e for e in result.events if e[2] == vid and e[1] == "handover"]
+        assert [e[4] for e in events] == ["cacc->cacc-tp", "cacc-tp->cacc"]
+        rows = [r for r in result.trajectory_rows if r[1] == vid]
+        modes = [r[12] for r in rows]
+        first_tp = modes.index("cacc-tp")
+        last_tp = len(modes) - 1 - modes[::-1].index("cacc-tp")
+        assert rows[first_tp][4] == default_frame.acceleration_lane_id  # taken over on the acceleration lane (P)
+        assert all(m == "cacc-tp" for m in modes[first_tp : last_tp + 1])
+        assert all(m in ("cacc", "free") for m in modes[last_tp + 1 :]) and last_tp + 1 < len(modes)
+        # handed back once the rear axle passed O: the front bumper is then a vehicle length past it
+        assert rows[last_tp + 1][6] >= config.vehicle.length_m - 1e-6 and rows[last_tp][6] < 0.0 + 4.5 + 2.5
+        assert rows[last_tp + 1][3] == "MAIN"
+        steer = [r[11] for r in rows]
+        assert all(np.isfinite(steer[first_tp : last_tp + 1])) and np.isnan(steer[last_tp + 1])
+
+
+def test_move_to_xy_pose_equals_bicycle_pose(default_net):
+    config = config_from_dict({**CACC_TP, "sim": {"duration_s": 8.0}})
+    checked = 0
+    with Episode(config, split_seed(2), default_net) as ep:
+        while ep.advance():
+            tk: MergeTakeover = ep.takeover
+            for vid, mv in tk.active.items():
+                if len(mv.steers) == 0:
+                    continue  # just taken over: the pose is SUMO's own
+                x, y, phi = tk.front_bumper(mv)
+                s = ep.truth[vid]
+                assert abs(s.x_m - x) < 1e-6 and abs(s.y_m - y) < 1e-6
+                assert abs(s.heading_rad - phi) < 1e-6
+                checked += 1
+            ep.actuate()
+    assert checked > 50
+
+
+def test_rl_needs_a_policy_and_unknown_merge_keys_are_rejected():
+    with pytest.raises(ConfigError, match=r"merge\.policy"):
+        config_from_dict({"merge": {"controller": "rl"}})
+    with pytest.raises(ConfigError, match=r"merge\.steer"):
+        config_from_dict({"merge": {"steer": 1}})
+    with pytest.raises(ConfigError, match=r"merge\.controller"):
+        config_from_dict({"merge": {"controller": "pid"}})
+
+
+def test_default_stays_sumo_lane_changing(default_net):
+    config = config_from_dict({"sim": {"duration_s": 3.0}})
+    assert config.merge.controller == "sumo-lc"
+    result = run_episode(config, split_seed(1), default_net)
+    assert result.merge_outcomes == {} and not [e for e in result.events if e[1] == "handover"]
+
+
+def test_sumo_env_protocol_and_determinism():
+    from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
+
+    config = config_from_dict({"sim": {"duration_s": 12.0}})
+
+    def roll(seed):
+        env = SumoMergeEnv(config, SumoEnvConfig(n_slots=3))
+        obs, valid = env.reset(seed)
+        assert obs.shape == (3, 9) and valid.any()
+        out, outcomes = [obs], []
+        for _ in range(400):
+            act = np.tile([0.5, 0.02], (3, 1))  # gentle left steer: some merge, some leave the road
+            res = env.step(act)
+            assert np.isfinite(res.reward).all() and np.isfinite(res.obs).all()
+            assert not (res.valid & ~np.isfinite(res.next_obs).all(axis=1)).any()
+            outcomes += [o for o in res.outcome if o]
+            out.append(res.obs)
+            if res.episode_over:
+                break
+        env.close()
+        return np.stack(out), outcomes
+
+    a, outcomes = roll(3)
+    b, _ = roll(3)
+    np.testing.assert_array_equal(a, b)
+    assert outcomes and set(outcomes) <= {"success", "collision", "road_edge", "timeout"}
+
+
+def test_run_with_an_rl_policy_does_not_import_torch(tmp_path):
+    """The numpy export drives ``rampmerge run``: torch is never imported."""
+    argv = ["run", "--config", str(tmp_path / "c.toml"), "--seed", "1", "--out", str(tmp_path / "o")]
+    code = (
+        "import sys; from rampmerge.cli import main; "
+        f"rc = main({argv!r}); "
+        "assert rc == 0; assert 'torch' not in sys.modules, 'torch imported'"
+    )
+    policy = tmp_path / "p.npz"
+    _write_random_policy(policy)
+    (tmp_path / "c.toml").write_text(f'[sim]\nduration_s = 5.0\n[merge]\ncontroller = "rl"\npolicy = "{policy}"\n')
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+    summary = (tmp_path / "o" / "summary.csv").read_text()
+    assert "merge_successes" in summary
+
+
+def _write_random_policy(path):
+    rng = np.random.default_rng(0)
+    np.savez(
+        path,
+        W0=rng.normal(0, 0.1, (8, 9)).astype(np.float32),
+        b0=np.zeros(8, np.float32),
+        W1=rng.normal(0, 0.1, (4, 8)).astype(np.float32),
+        b1=np.zeros(4, np.float32),
+        n_layers=np.array(2),
+        action_low=np.array([-3.0, -0.2617993877991494]),
+        action_high=np.array([3.0, 0.2617993877991494]),
+        activation=np.array("tanh"),
+        format_version=np.array(1),
+    )
