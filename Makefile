@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.setup-stamp
 SEED   ?= 1
 QUICK  ?=
 
-.PHONY: setup demo test lint format nets bench fig-aor fig-peor fig-coupled experiments demo-sweep train train-smoke evaluate evaluate-v2x evaluate-cacc-tp clean
+.PHONY: setup demo test lint format nets bench fig-aor fig-peor fig-coupled fig-trajectories fig-angles fig-objective fig-training experiments demo-sweep train train-smoke evaluate evaluate-v2x evaluate-cacc-tp clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -48,7 +48,21 @@ fig-coupled: $(STAMP)  ## V2X-coupled merge: perfect vs SB-SPS vs ESB-SPS -> res
 	$(BIN)/rampmerge sweep experiments/fig_coupled$(if $(QUICK),_quick).toml --out results/fig-coupled$(if $(QUICK),-quick) $(SWEEP_FLAGS)
 	$(BIN)/python experiments/coupled/fig_coupled.py results/fig-coupled$(if $(QUICK),-quick)
 
-experiments: demo-sweep fig-aor fig-coupled  ## every paper experiment (QUICK=1: reduced seeds and durations)
+fig-trajectories: $(STAMP)  ## y(t) of the merging vehicles, RL vs CACC-TP -> results/fig-trajectories/
+	$(BIN)/python experiments/rl/fig_trajectories.py --quiet --out results/fig-trajectories$(if $(QUICK),-quick) $(if $(QUICK),--quick)
+
+fig-angles: $(STAMP)  ## heading/steering max-min envelopes over all merging vehicles -> results/fig-angles/
+	$(BIN)/python experiments/rl/fig_angles.py --quiet --out results/fig-angles$(if $(QUICK),-quick) $(if $(QUICK),--quick)
+
+fig-objective: $(STAMP)  ## objective + shares, fuel/CO2, success/collision vs vehicle count -> results/fig-objective/
+	$(BIN)/python experiments/rl/fig_objective.py --quiet --out results/fig-objective$(if $(QUICK),-quick) $(if $(QUICK),--quick)
+
+fig-training: $(STAMP)  ## reward and success per PPO iteration, 3 training seeds -> results/fig-training/
+	$(BIN)/python experiments/rl/fig_training.py --out results/fig-training$(if $(QUICK),-quick) $(if $(QUICK),--quick)
+
+# Every paper experiment. The full fig-training trains 3 seeds (1-2 h); QUICK=1 runs everything reduced with the
+# shipped policy in a few minutes (CI runs it).
+experiments: demo-sweep fig-aor fig-coupled fig-trajectories fig-angles fig-objective fig-training  ## every paper experiment
 
 demo-sweep: $(STAMP)  ## density x seeds sweep of the episode runner -> results/demo_sweep[_quick]/
 	$(BIN)/rampmerge sweep experiments/demo_sweep$(if $(QUICK),_quick).toml --out results/demo_sweep$(if $(QUICK),_quick) $(SWEEP_FLAGS)

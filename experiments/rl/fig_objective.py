@@ -1,0 +1,183 @@
+"""fig-objective: the paper's objective per merging vehicle versus the number of vehicles, RL vs CACC-TP.
+
+    python experiments/rl/fig_objective.py --out results/fig-objective [--quick]
+
+Runs ``experiments/fig_objective.toml`` (fixed densities 15 / 20 / 28 / 35 / 40 veh/km, i.e. 3 / 4 / 6 / 7 / 8
+vehicles per road, x both controllers x 10 held-out seeds, 40 s episodes; ``--quick``: ``fig_objective_quick.toml``,
+2 seeds of the four densities from 20 veh/km; resumable) into ``--out``, then writes there:
+- ``objective_runs.csv``: per run (controller, density, seed): the derived per-vehicle metrics below;
+- ``objective_table.csv``: per controller, density and metric: n, mean, std, 95% t-CI over seeds;
+- ``objective_paired.csv``: paired RL - CACC-TP differences over the shared seeds, per density and metric;
+- ``objective_rates.csv``: per controller and density, the rates pooled over all merging vehicles of all seeds;
+- ``fig_objective.png``: the objective and its shares, fuel and CO2 (mean, 95% t-CI over seeds), success and
+  collision rate (pooled over vehicles, Wilson 95%) against the number of merging vehicles.
+Per-run metrics: ``objective_per_vehicle`` = objective_total / n_merging_vehicles, and the same for its shares
+``accel_sq`` (energy, sum a^2), ``abs_jerk`` (comfort, sum |da/dt|), ``abs_yaw_rate`` (comfort, sum |dPhi/dt|),
+all over the ramp vehicles inside the merging area; ``fuel_g_per_vehicle`` and ``co2_g_per_vehicle`` = SUMO's
+HBEFA fuel and CO2 of the whole run (all vehicles, main road included) / n_vehicles; ``success_rate``,
+``collision_rate``, ``road_edge_rate``, ``timeout_rate`` = merge outcomes / n_merging_vehicles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from figlib import COLORS, CONTROLLERS, LABELS, FigureError, fail, pyplot, read_runs, run_sweep, save_png, sweep_file
+
+from rampmerge.sim.outputs import write_csv
+from rampmerge.sweep.paired import paired_differences
+from rampmerge.sweep.stats import describe
+
+DENSITY = "traffic.density_max_veh_per_km"
+CELL = ["controller", DENSITY]
+PER_MERGING = {
+    "objective_per_vehicle": "objective_total",
+    "accel_sq_per_vehicle": "objective_sum_accel_sq",
+    "abs_jerk_per_vehicle": "objective_sum_abs_jerk",
+    "abs_yaw_rate_per_vehicle": "objective_sum_abs_yaw_rate",
+    "success_rate": "merge_successes",
+    "collision_rate": "merge_hard_collisions",
+    "road_edge_rate": "merge_road_edge_violations",
+    "timeout_rate": "merge_timeouts",
+}
+PER_VEHICLE = {"fuel_g_per_vehicle": "fuel_g", "co2_g_per_vehicle": "co2_g"}
+OUTCOMES = {"merge_successes": "success", "merge_hard_collisions": "collision",
+            "merge_road_edge_violations": "road_edge", "merge_timeouts": "timeout"}  # fmt: skip
+METRICS = ["n_merging_vehicles", *PER_MERGING, *PER_VEHICLE]
+REQUIRED = ["seed", "merge.controller", DENSITY, "n_vehicles", "n_merging_vehicles", *PER_MERGING.values(),
+            *PER_VEHICLE.values()]  # fmt: skip
+
+
+def per_run(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per run: controller, density, seed, and the per-vehicle metrics (NaN for a run without vehicles)."""
+    missing = [c for c in REQUIRED if c not in runs.columns]
+    if missing:
+        raise FigureError(f"runs.csv lacks column {missing[0]!r}; allowed: runs of experiments/fig_objective*.toml")
+    out = pd.DataFrame({"controller": runs["merge.controller"], DENSITY: runs[DENSITY], "seed": runs["seed"]})
+    out["n_vehicles"] = runs["n_vehicles"]
+    out["n_merging_vehicles"] = runs["n_merging_vehicles"]
+    merging = runs["n_merging_vehicles"].where(runs["n_merging_vehicles"] > 0)
+    vehicles = runs["n_vehicles"].where(runs["n_vehicles"] > 0)
+    for name, column in PER_MERGING.items():
+        out[name] = runs[column] / merging
+    for name, column in PER_VEHICLE.items():
+        out[name] = runs[column] / vehicles
+    return out.sort_values([*CELL, "seed"], key=_controller_key).reset_index(drop=True)
+
+
+def _controller_key(col: pd.Series) -> pd.Series:
+    return col.map({c: i for i, c in enumerate(CONTROLLERS)}) if col.name == "controller" else col
+
+
+def cell_table(derived: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for key, group in derived.groupby(CELL, sort=False):
+        for metric in METRICS:
+            stats = describe(group[metric].dropna().astype(float).tolist())
+            rows.append({**dict(zip(CELL, key, strict=True)), "metric": metric, **stats})
+    return pd.DataFrame(rows)
+
+
+def pooled_rates(runs: pd.DataFrame) -> pd.DataFrame:
+    """Outcome counts over all merging vehicles of all seeds, with the pooled rate and its Wilson 95% interval."""
+    rows = []
+    for (controller, density), g in runs.groupby(["merge.controller", DENSITY], sort=True):
+        n = int(g["n_merging_vehicles"].sum())
+        row = {"controller": controller, DENSITY: density, "seeds": len(g), "merging_vehicles": n}
+        for column, name in OUTCOMES.items():
+            k = int(g[column].sum())
+            low, high = wilson(k, n)
+            row.update({name: k, f"{name}_rate": k / n if n else math.nan, f"{name}_low": low, f"{name}_high": high})
+        rows.append(row)
+    return pd.DataFrame(rows).sort_values(["controller", DENSITY], key=_controller_key).reset_index(drop=True)
+
+
+def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k / n (NaN for n = 0)."""
+    if n == 0:
+        return math.nan, math.nan
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def plot(table: pd.DataFrame, rates: pd.DataFrame, path: Path) -> None:
+    plt = pyplot()
+    panels = [
+        ("objective_per_vehicle", "objective J per merging vehicle"),
+        ("accel_sq_per_vehicle", "energy share: sum a^2 [m^2/s^4]"),
+        ("abs_jerk_per_vehicle", "comfort share: sum |da/dt| [m/s^3]"),
+        ("abs_yaw_rate_per_vehicle", "comfort share: sum |dPhi/dt| [rad/s]"),
+        ("fuel_g_per_vehicle", "SUMO fuel per vehicle [g] (HBEFA)"),
+        ("co2_g_per_vehicle", "SUMO CO2 per vehicle [g] (HBEFA)"),
+        ("success", "merge success rate (pooled, Wilson 95%)"),
+        ("collision", "merge collision rate (SAT; pooled, Wilson 95%)"),
+    ]
+    offset = {"rl": -0.06, "cacc-tp": 0.06}  # keep the two controllers' error bars apart
+    fig, axes = plt.subplots(2, 4, figsize=(17, 7.5))
+    for ax, (metric, title) in zip(axes.flat, panels, strict=True):
+        for c in CONTROLLERS:
+            n_veh = table[(table["controller"] == c) & (table["metric"] == "n_merging_vehicles")].sort_values(DENSITY)
+            x = n_veh["mean"].to_numpy() + offset[c]
+            if metric in OUTCOMES.values():
+                r = rates[rates["controller"] == c].sort_values(DENSITY)
+                mean = r[f"{metric}_rate"].to_numpy()
+                # clip: the Wilson bound at k = 0 or k = n can sit an ulp inside the point estimate
+                yerr = np.clip([mean - r[f"{metric}_low"].to_numpy(), r[f"{metric}_high"].to_numpy() - mean], 0, None)
+            else:
+                t = table[(table["controller"] == c) & (table["metric"] == metric)].sort_values(DENSITY)
+                mean, yerr = t["mean"].to_numpy(), t["ci95_half_width"].fillna(0.0).to_numpy()
+            ax.errorbar(x, mean, yerr=yerr, marker="o", capsize=3, color=COLORS[c], label=LABELS[c])
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("merging vehicles per episode")
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[6:]:
+        ax.set_ylim(-0.05, 1.05)
+    seeds = int(table.loc[table["metric"] == "objective_per_vehicle", "n"].max())
+    axes.flat[0].legend(fontsize=8, title=f"mean, 95% CI over {seeds} seeds", title_fontsize=8)
+    fig.tight_layout()
+    save_png(fig, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True, help="folder for the sweep, the tables and the PNG")
+    parser.add_argument("--quick", action="store_true", help="2 seeds instead of 10 (fig_objective_quick.toml)")
+    parser.add_argument("--jobs", type=int, help="parallel runs (default: the usable cores)")
+    parser.add_argument("--tables-only", action="store_true", help="skip the sweep, only rebuild tables and PNG")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    rc = 0
+    if not args.tables_only:
+        rc = run_sweep(sweep_file("fig_objective", args.quick), args.out, args.jobs, args.quiet)
+        if rc not in (0, 1):
+            return rc
+    try:
+        runs = read_runs(args.out)
+        derived = per_run(runs)
+    except FigureError as exc:
+        return fail(str(exc))
+    table = cell_table(derived)
+    paired = paired_differences(derived, "controller", "cacc-tp", ["rl"], [DENSITY], METRICS[1:])
+    rates = pooled_rates(runs)
+    write_csv(args.out / "objective_runs.csv", derived)
+    write_csv(args.out / "objective_table.csv", table)
+    write_csv(args.out / "objective_paired.csv", paired)
+    write_csv(args.out / "objective_rates.csv", rates)
+    plot(table, rates, args.out / "fig_objective.png")
+    show = ["objective_per_vehicle", "fuel_g_per_vehicle", "success_rate", "collision_rate"]
+    compact = table[table["metric"].isin(show)].pivot_table(index=CELL, columns="metric", values="mean")
+    print(compact.round(3).to_string())
+    print(f"wrote {args.out}/objective_runs.csv, objective_table.csv, objective_paired.csv, objective_rates.csv, "
+          "fig_objective.png")  # fmt: skip
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

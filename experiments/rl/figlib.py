@@ -1,0 +1,146 @@
+"""Shared helpers of the RL figure scripts (fig_trajectories, fig_angles, fig_objective, fig_training).
+
+Not a package module: the scripts import it as a sibling (``sys.path[0]`` is their folder). It holds what the
+four scripts would otherwise repeat: running a sweep into the ``--out`` folder, reading its runs and their
+trajectories, the per-vehicle outcome of a merging vehicle, and writing a PNG atomically.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+REPO = Path(__file__).resolve().parents[2]
+EXPERIMENTS = REPO / "experiments"
+CONTROLLERS = ("rl", "cacc-tp")
+"""Merge controllers compared in the figures, in plotting order."""
+LABELS = {"rl": "RL (shipped PPO policy)", "cacc-tp": "CACC-TP"}
+COLORS = {"rl": "tab:red", "cacc-tp": "tab:blue"}
+TAKEOVER_MODES = ("rl", "cacc-tp")
+"""``control_mode`` values of trajectories.csv while a merge controller drives (P -> O)."""
+
+
+class FigureError(Exception):
+    """Bad input of a figure script: printed as one ``error:`` line, exit code 2."""
+
+
+def fail(message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return 2
+
+
+def sweep_file(name: str, quick: bool) -> Path:
+    """``experiments/<name>.toml`` or, with ``quick``, ``experiments/<name>_quick.toml`` when that exists."""
+    quick_path = EXPERIMENTS / f"{name}_quick.toml"
+    return quick_path if quick and quick_path.is_file() else EXPERIMENTS / f"{name}.toml"
+
+
+def run_sweep(path: Path, out: Path, jobs: int | None, quiet: bool) -> int:
+    """``rampmerge sweep PATH --out OUT``, in this process (the runs are spawned workers). Resumable: finished
+    runs are skipped, so a rerun only redoes the tables. Returns the sweep's exit code (0, 1, 2 or 130)."""
+    from rampmerge.cli import main as rampmerge_main
+
+    argv = ["sweep", str(path), "--out", str(out)]
+    if jobs is not None:
+        argv += ["--jobs", str(jobs)]
+    if quiet:
+        argv.append("--quiet")
+    return rampmerge_main(argv)
+
+
+def read_runs(sweep_dir: Path) -> pd.DataFrame:
+    """``runs.csv`` of a finished sweep, checked to hold both merge controllers."""
+    path = sweep_dir / "runs.csv"
+    if not path.is_file():
+        raise FigureError(f"{path} does not exist; allowed: the --out folder of a finished sweep")
+    runs = pd.read_csv(path)
+    if runs.empty:
+        raise FigureError(f"{path} has no finished runs (see failures.csv)")
+    if "merge.controller" not in runs.columns:
+        raise FigureError(f"{path} has no merge.controller column; allowed: a sweep of the RL figures")
+    missing = [c for c in CONTROLLERS if c not in set(runs["merge.controller"])]
+    if missing:
+        raise FigureError(f"{path} has no run with merge.controller = {missing[0]!r}; allowed: rl and cacc-tp runs")
+    return runs
+
+
+def vehicle_outcomes(events: pd.DataFrame, trajectory: pd.DataFrame) -> pd.DataFrame:
+    """One row per taken-over merging vehicle: ``vehicle_id``, ``handover_s`` (at P), ``release_s`` (at O, NaN
+    when never released), ``violation_s`` and ``violation`` (first Hard-C violation, ``collision`` or
+    ``road_edge``), and ``outcome``: the violation, else ``success`` when released at O, else ``timeout``.
+    The same rule as ``rampmerge.sim.merge`` (a vehicle that violated Hard-C is a failure even if it reaches O)."""
+    taken = trajectory[trajectory["control_mode"].isin(TAKEOVER_MODES)]
+    rows = []
+    for vid in sorted(taken["vehicle_id"].unique(), key=_vehicle_order):
+        ev = events[events["vehicle_id"] == vid]
+        hand = ev[(ev["event"] == "handover") & ev["detail"].astype(str).str.startswith("cacc->")]
+        back = ev[(ev["event"] == "handover") & ev["detail"].astype(str).str.endswith("->cacc")]
+        viol = ev[ev["event"] == "hard_violation"]
+        first_mode = taken.loc[taken["vehicle_id"] == vid, "time_s"].min()
+        row = {
+            "vehicle_id": vid,
+            "handover_s": float(hand["time_s"].min()) if len(hand) else float(first_mode),
+            "release_s": float(back["time_s"].min()) if len(back) else float("nan"),
+            "violation_s": float(viol["time_s"].min()) if len(viol) else float("nan"),
+            "violation": str(viol["detail"].iloc[0]) if len(viol) else "",
+        }
+        row["outcome"] = row["violation"] or ("success" if len(back) else "timeout")
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["vehicle_id", "handover_s", "release_s", "violation_s", "violation", "outcome"])
+
+
+def _vehicle_order(vid: str) -> tuple[str, int]:
+    stem, _, num = vid.rpartition(".")
+    return (stem, int(num)) if num.isdigit() else (vid, -1)
+
+
+def takeover_rows(sweep_dir: Path, runs: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Trajectory rows of every taken-over merging vehicle (P -> O) of every run, and the per-vehicle outcomes.
+
+    Adds ``controller``, ``seed`` and ``t_since_handover_s`` (time since the vehicle's handover at P, rounded to
+    the 0.1 s step grid by ``step_index``); the outcomes table gets ``controller`` and ``seed`` as well."""
+    frames, outcomes = [], []
+    for run in runs.to_dict("records"):
+        run_dir = sweep_dir / "runs" / str(run["run_id"])
+        traj_path, events_path = run_dir / "trajectories.csv", run_dir / "events.csv"
+        if not traj_path.is_file() or not events_path.is_file():
+            raise FigureError(f"{run_dir} has no trajectories.csv/events.csv; allowed: runs of the episode runner")
+        traj = pd.read_csv(traj_path)
+        events = pd.read_csv(events_path)
+        controller = run["merge.controller"]
+        out = vehicle_outcomes(events, traj)
+        taken = traj[traj["control_mode"].isin(TAKEOVER_MODES)].copy()
+        start = taken.groupby("vehicle_id")["time_s"].transform("min")
+        step_s = float(run.get("sim.step_length_s", 0.1))
+        taken["step_index"] = ((taken["time_s"] - start) / step_s).round().astype(int)
+        taken["t_since_handover_s"] = taken["step_index"] * step_s
+        taken.insert(0, "seed", int(run["seed"]))
+        taken.insert(0, "controller", controller)
+        out.insert(0, "seed", int(run["seed"]))
+        out.insert(0, "controller", controller)
+        frames.append(taken)
+        outcomes.append(out)
+    return pd.concat(frames, ignore_index=True), pd.concat(outcomes, ignore_index=True)
+
+
+def save_png(fig, path: Path) -> None:
+    """Write ``fig`` to ``path`` atomically (temporary file + rename) and close it."""
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (headless)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
