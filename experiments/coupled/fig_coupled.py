@@ -7,7 +7,8 @@ Reads ``runs.csv`` of ``experiments/fig_coupled.toml`` (or its quick variant) an
   95% t-CI (``ci95_low``, ``ci95_high``);
 - ``coupled_paired.csv``: paired enhanced-minus-standard differences (same seed, same other settings: common
   random numbers) per enhanced variant, cell and metric, with 95% t-CIs;
-- ``fig_coupled.png``: collisions, minimum time-to-collision, AOR and PEOR against the number of interferers.
+- ``fig_coupled.png``: throughput, minimum time-to-collision, AOR and PEOR against the number of interferers
+  (collisions, all zero in the paper scenario so far, are in the tables).
 """
 
 from __future__ import annotations
@@ -68,7 +69,7 @@ def plot(table: pd.DataFrame, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     panels = [
-        ("collisions", False, "collisions (safety net off)"),
+        ("throughput_veh_per_h", True, "throughput at O [veh/h] (safety net on)"),
         ("min_ttc_s", True, "min time-to-collision [s] (safety net on)"),
         (PAPER_AOR, True, "AOR(100 ms, 100 m)"),
         (PAPER_PEOR, True, "PEOR(2 m, 100 m)"),
