@@ -5,6 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.setup-stamp
 SEED   ?= 1
 QUICK  ?=
+SWEEP_FLAGS ?=
 
 .PHONY: setup demo test lint format nets bench fig-aor fig-peor fig-coupled fig-trajectories fig-angles fig-objective fig-training experiments demo-sweep train train-smoke evaluate evaluate-v2x evaluate-cacc-tp clean
 
@@ -39,11 +40,10 @@ bench: $(STAMP)  ## loop vs bare SUMO, and the V2X MAC speed
 
 FIG_AOR_DIR = results/fig-aor-peor$(if $(QUICK),-quick)
 fig-aor: $(STAMP)  ## AOR and PEOR (one set of runs), SB-SPS vs both ESB-SPS readings, 0/20/40 interferers -> results/fig-aor-peor/
-	$(BIN)/python experiments/v2x/fig_aor_peor.py --metric both --schemes standard,enhanced,enhanced-resource --out $(FIG_AOR_DIR) $(if $(QUICK),--quick)
+	$(BIN)/python experiments/v2x/fig_aor_peor.py --out $(FIG_AOR_DIR) $(if $(QUICK),--quick) $(SWEEP_FLAGS)
 
 fig-peor: fig-aor  ## the same runs and folder as fig-aor (peor.csv, peor_summary.csv, peor_diff.csv, peor.png)
 
-SWEEP_FLAGS ?=
 fig-coupled: $(STAMP)  ## V2X-coupled merge: perfect vs SB-SPS vs ESB-SPS -> results/fig-coupled/ (tables + PNG)
 	$(BIN)/rampmerge sweep experiments/fig_coupled$(if $(QUICK),_quick).toml --out results/fig-coupled$(if $(QUICK),-quick) $(SWEEP_FLAGS)
 	$(BIN)/python experiments/coupled/fig_coupled.py results/fig-coupled$(if $(QUICK),-quick)

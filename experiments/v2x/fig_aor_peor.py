@@ -1,132 +1,46 @@
-"""fig-aor / fig-peor: AOR(AoI_th, d) and PEOR(e_th, d), standard vs enhanced Mode 4, 0/20/40 interferers.
+"""fig-aor / fig-peor: AOR(AoI_th, d) and PEOR(e_th, d), SB-SPS vs ESB-SPS, 0/20/40 interferers.
 
-    python experiments/v2x/fig_aor_peor.py --metric both --out results/fig_aor_peor [--quick]
+    python experiments/v2x/fig_aor_peor.py --out results/fig-aor-peor [--quick] [--jobs N] [--sweep FILE]
 
-Per (interferers, seed) both schemes run on the same scenario and the same engine seed (common random numbers).
-Writes aor.csv / peor.csv (per seed), aor_summary.csv / peor_summary.csv (mean, 95% CI, n), aor_diff.csv /
-peor_diff.csv (paired enhanced - standard), aor.png / peor.png, and run_config.json.
+Runs the sweep ``experiments/fig_aor.toml`` (``fig_aor_quick.toml`` with ``--quick``; runner ``v2x-merge``,
+:mod:`rampmerge.v2x.merge_aoi`) into ``OUT/sweep`` (resumable), then writes into OUT: aor.csv / peor.csv (per
+seed, long format), aor_summary.csv / peor_summary.csv (mean, 95% CI, n), aor_diff.csv / peor_diff.csv (paired
+scheme - standard over shared seeds) and aor.png / peor.png in the paper's layout (one panel per interferer
+count, curves per d and scheme).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
-from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
-from rampmerge.config_io import to_mapping
 from rampmerge.errors import ConfigError, RampmergeError
 from rampmerge.v2x.cli import csv_text, write_text_atomic
-from rampmerge.v2x.config import MacConfig, SidelinkConfig
-from rampmerge.v2x.metrics import aoi_over_rate, latest_delivery_index, mean_ci95, position_error_over_rate
-from rampmerge.v2x.scenarios import MergeScenario, MergeScenarioConfig
-from rampmerge.v2x.sidelink import SidelinkEngine
+from rampmerge.v2x.merge_aoi import AOI_TH_MS, D_M, E_TH_M, aor_column, peor_column
+from rampmerge.v2x.metrics import mean_ci95
 
 logger = logging.getLogger("fig_aor_peor")
 
-AOI_TH_MS = np.arange(40, 121, 10)
-E_TH_M = np.arange(1.0, 5.01, 0.5)
-D_M = np.array([50, 100, 150, 200])
-SCHEMES = ("standard", "enhanced")
+EXPERIMENTS = Path(__file__).resolve().parents[1]
 
 
-def run_once(scheme: str, interferers: int, seed: int, duration_s: float, warmup_s: float = 2.0) -> dict:
-    """One merge run; returns control-instant samples (aoi_ms, error_m, distance_m)."""
-    root = np.random.SeedSequence([seed, interferers])
-    mob_seed, engine_seed, ctrl_seed = root.spawn(3)
-    scn = MergeScenario(
-        MergeScenarioConfig(interferers=interferers, duration_s=duration_s, warmup_s=warmup_s),
-        np.random.default_rng(mob_seed),
-    )
-    cfg = SidelinkConfig(mac=MacConfig(scheme=scheme, rri_ms=20, subchannels=3, t1_ms=4, t2_ms=20, keep_prob=0.0))
-    engine = SidelinkEngine(cfg, engine_seed)
-    for vid in scn.interferer_ids:
-        engine.add_vehicle(vid)
-    end_ms = round((warmup_s + duration_s) * 1000)
-    batches = []
-    on_air: set = set()
-    for t in range(0, end_ms, 100):
-        tx_mask = scn.transmitting(t)
-        now_on = {scn.ids[i] for i in np.flatnonzero(tx_mask)}
-        for vid in sorted(on_air - now_on, key=scn.index.get):
-            engine.remove_vehicle(vid)
-        for vid in sorted(now_on - on_air, key=scn.index.get):
-            engine.add_vehicle(vid)
-        on_air = now_on
-        batches.append(engine.advance(t + 100, scn.state_fn(engine.active_ids)))
-    rx_uid = np.concatenate([b.receiver_uid for b in batches])
-    tx_uid = np.concatenate([b.sender_uid for b in batches])
-    gen = np.concatenate([b.generation_ms for b in batches])
-    deliv = np.concatenate([b.delivery_ms for b in batches])
-    px = np.concatenate([b.x_m for b in batches])
-    py = np.concatenate([b.y_m for b in batches])
-    # Map engine uids to scenario indices (interferers -> -1).
-    scn_of_uid = np.array([scn.index[v] if scn.index[v] < scn.n_scenario else -1 for v in engine.ids] + [-1])
-    r_s, t_s = scn_of_uid[rx_uid], scn_of_uid[tx_uid]
-    keep = (r_s >= 0) & (t_s >= 0)
-    n = scn.n_scenario
-    link_d = r_s[keep] * n + t_s[keep]
-    gen, deliv, px, py = gen[keep], deliv[keep], px[keep], py[keep]
-
-    # Control instants: every control period at a random per-vehicle phase, while observed in the measurement span.
-    phase = np.random.default_rng(ctrl_seed).integers(0, 100, n)
-    start = int(warmup_s * 1000)
-    ticks = np.arange(start, end_ms, 100)
-    aoi_all, err_all, dist_all = [], [], []
-    for tick in ticks:
-        t_obs = tick + phase
-        t_obs = t_obs[t_obs < end_ms]
-        obs_idx = np.arange(t_obs.size)
-        if not t_obs.size:
-            continue
-        observed = scn.observed(t_obs)[obs_idx, obs_idx]
-        o = obs_idx[observed]
-        if not o.size:
-            continue
-        tq = t_obs[o]
-        xs, ys = scn.scenario_xy(tq)  # (len(o), n): every vehicle at each observer's instant
-        vis = scn.observed(tq)
-        oo, tt = np.nonzero(vis)
-        oo_v = o[oo]
-        m = oo_v != tt
-        oo, oo_v, tt = oo[m], oo_v[m], tt[m]
-        dist = np.hypot(xs[oo, oo_v] - xs[oo, tt], ys[oo, oo_v] - ys[oo, tt])
-        q_ms = tq[oo]
-        idx = latest_delivery_index(link_d, deliv, oo_v * n + tt, q_ms)
-        has = idx >= 0
-        aoi = np.where(has, q_ms - gen[np.maximum(idx, 0)], np.inf)
-        err = np.where(has, np.hypot(px[np.maximum(idx, 0)] - xs[oo, tt], py[np.maximum(idx, 0)] - ys[oo, tt]), np.inf)
-        aoi_all.append(aoi)
-        err_all.append(err)
-        dist_all.append(dist)
-    return {
-        "aoi_ms": np.concatenate(aoi_all),
-        "error_m": np.concatenate(err_all),
-        "distance_m": np.concatenate(dist_all),
-    }
-
-
-def _rows(metric: str, results: dict) -> dict[str, list]:
+def _rows(metric: str, runs) -> dict[str, list]:
+    """Long-format per-seed table of one metric from the sweep's runs.csv."""
     th = AOI_TH_MS if metric == "aor" else E_TH_M
     th_name = "aoi_th_ms" if metric == "aor" else "e_th_m"
+    column = aor_column if metric == "aor" else peor_column
     cols = {"scheme": [], "interferers": [], "seed": [], th_name: [], "d_m": [], "value": []}
-    for (scheme, itf, seed), s in sorted(results.items()):
-        if metric == "aor":
-            grid = aoi_over_rate(s["aoi_ms"], s["distance_m"], th, D_M)
-        else:
-            grid = position_error_over_rate(s["error_m"], s["distance_m"], th, D_M)
-        for di, d in enumerate(D_M):
-            for ti, t in enumerate(th):
-                cols["scheme"].append(scheme)
-                cols["interferers"].append(itf)
-                cols["seed"].append(seed)
+    for _, r in runs.sort_values(["scheme", "interferers", "seed"]).iterrows():
+        for d in D_M:
+            for t in th:
+                cols["scheme"].append(r["scheme"])
+                cols["interferers"].append(int(r["interferers"]))
+                cols["seed"].append(int(r["seed"]))
                 cols[th_name].append(t)
                 cols["d_m"].append(int(d))
-                cols["value"].append(float(grid[di, ti]))
+                cols["value"].append(float(r[column(t, d)]))
     return cols
 
 
@@ -150,7 +64,7 @@ def _aggregate(cols: dict[str, list], th_name: str) -> tuple[dict, dict]:
 
 
 def _plot(
-    summary: dict, th_name: str, interferers: list[int], path: Path, ylabel: str, schemes: tuple[str, ...] = SCHEMES
+    summary: dict, th_name: str, interferers: list[int], path: Path, ylabel: str, schemes: tuple[str, ...]
 ) -> None:
     import matplotlib
 
@@ -191,67 +105,51 @@ def _plot(
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--metric", default="both", help="aor, peor or both")
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--duration-s", type=float, default=40.0)
-    ap.add_argument("--interferers", default="0,20,40")
-    ap.add_argument(
-        "--schemes", default=",".join(SCHEMES), help="comma-separated schemes; must include standard (the reference)"
-    )
-    ap.add_argument("--quick", action="store_true", help="2 seeds x 6 s: a smoke run in well under a minute")
+    ap.add_argument("--sweep", type=Path, default=None, help="sweep file (default experiments/fig_aor[_quick].toml)")
+    ap.add_argument("--quick", action="store_true", help="the quick sweep: 2 seeds x 6 s, about a minute")
+    ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: the sweep's default)")
+    ap.add_argument("--metric", default="both", help="aor, peor or both (tables and plots to write)")
     args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    import pandas as pd
+
+    from rampmerge.cli import main as rampmerge_main
+
     try:
         if args.metric not in ("aor", "peor", "both"):
             raise ConfigError("--metric", args.metric, "aor, peor or both")
-        try:
-            interferers = [int(x) for x in args.interferers.split(",") if x.strip()]
-        except ValueError:
-            raise ConfigError("--interferers", args.interferers, "comma-separated integers") from None
-        if not interferers or any(i < 0 or i > 500 for i in interferers):
-            raise ConfigError("--interferers", args.interferers, "integers in [0, 500]")
-        schemes = tuple(x.strip() for x in args.schemes.split(",") if x.strip())
-        if "standard" not in schemes or any(
-            x not in ("standard", "enhanced", "enhanced-resource", "random") for x in schemes
-        ):
-            raise ConfigError("--schemes", args.schemes, "schemes from standard, enhanced, enhanced-resource, random")
-        seeds, duration = (2, 6.0) if args.quick else (args.seeds, args.duration_s)
-        if not 1 <= seeds <= 100:
-            raise ConfigError("--seeds", seeds, "an integer in [1, 100]")
-        if not 0 < duration <= 3600:
-            raise ConfigError("--duration-s", duration, "seconds in (0, 3600]")
         if args.out.exists() and not args.out.is_dir():
             raise ConfigError("--out", str(args.out), "a folder")
-        results = {}
-        for itf in interferers:
-            for seed in range(seeds):
-                for scheme in schemes:
-                    logger.info("run scheme=%s interferers=%d seed=%d", scheme, itf, seed)
-                    results[(scheme, itf, seed)] = run_once(scheme, itf, seed, duration)
-        metrics = ("aor", "peor") if args.metric == "both" else (args.metric,)
-        for metric in metrics:
-            th_name = "aoi_th_ms" if metric == "aor" else "e_th_m"
-            cols = _rows(metric, results)
-            summary, diff = _aggregate(cols, th_name)
-            fmt = {"value": ".6f", "mean": ".6f", "ci95": ".6f", "mean_diff": ".6f", "e_th_m": ".1f"}
-            write_text_atomic(args.out / f"{metric}.csv", csv_text(cols, fmt))
-            write_text_atomic(args.out / f"{metric}_summary.csv", csv_text(summary, fmt))
-            write_text_atomic(args.out / f"{metric}_diff.csv", csv_text(diff, fmt))
-            _plot(summary, th_name, interferers, args.out / f"{metric}.png", metric.upper(), schemes)
-        cfg = {
-            "seeds": seeds,
-            "duration_s": duration,
-            "interferers": interferers,
-            "scenario": to_mapping(replace(MergeScenarioConfig(), duration_s=duration)),
-            "mac": to_mapping(MacConfig(scheme="standard", rri_ms=20)),
-            "schemes": list(schemes),
-        }
-        write_text_atomic(args.out / "run_config.json", json.dumps(cfg, indent=2, sort_keys=True) + "\n")
+        sweep = args.sweep or EXPERIMENTS / ("fig_aor_quick.toml" if args.quick else "fig_aor.toml")
+        if not sweep.is_file():
+            raise ConfigError("--sweep", str(sweep), "an existing sweep file")
     except RampmergeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    return 0
+    sweep_argv = ["sweep", str(sweep), "--out", str(args.out / "sweep"), "--quiet"]
+    if args.jobs is not None:
+        sweep_argv += ["--jobs", str(args.jobs)]
+    code = rampmerge_main(sweep_argv)
+    if code not in (0, 1):
+        return code
+    runs = pd.read_csv(args.out / "sweep" / "runs.csv")
+    interferers = sorted(int(i) for i in runs["interferers"].unique())
+    schemes = tuple(sorted(runs["scheme"].unique(), key=lambda s: (s != "standard", s)))
+    if "standard" not in schemes:
+        print("error: --sweep: no standard runs; allowed: a sweep that includes scheme standard", file=sys.stderr)
+        return 2
+    metrics = ("aor", "peor") if args.metric == "both" else (args.metric,)
+    for metric in metrics:
+        th_name = "aoi_th_ms" if metric == "aor" else "e_th_m"
+        cols = _rows(metric, runs)
+        summary, diff = _aggregate(cols, th_name)
+        fmt = {"value": ".6f", "mean": ".6f", "ci95": ".6f", "mean_diff": ".6f", "e_th_m": ".1f"}
+        write_text_atomic(args.out / f"{metric}.csv", csv_text(cols, fmt))
+        write_text_atomic(args.out / f"{metric}_summary.csv", csv_text(summary, fmt))
+        write_text_atomic(args.out / f"{metric}_diff.csv", csv_text(diff, fmt))
+        _plot(summary, th_name, interferers, args.out / f"{metric}.png", metric.upper(), schemes)
+    print(f"wrote {args.out}/{{aor,peor}}{{,_summary,_diff}}.csv and PNGs ({len(runs)} runs)")
+    return code
 
 
 if __name__ == "__main__":

@@ -108,6 +108,11 @@ BUILTIN_RUNNERS: dict[str, RunnerSpec] = {
         validate="rampmerge.sweep.runners:validate_episode",
         prepare="rampmerge.sweep.runners:prepare_episode",
     ),
+    "v2x-merge": RunnerSpec(
+        name="v2x-merge",
+        run="rampmerge.v2x.merge_aoi:run",
+        validate="rampmerge.v2x.merge_aoi:validate_run",
+    ),
 }
 
 _registered: dict[str, RunnerSpec] = {}
