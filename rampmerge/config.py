@@ -8,12 +8,11 @@ config is saved next to every run's results (``config.toml``).
 from __future__ import annotations
 
 import hashlib
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from rampmerge.config_io import from_mapping, require, to_mapping
+from rampmerge.config_io import from_mapping, load_toml, require, to_mapping
 from rampmerge.errors import ConfigError
 from rampmerge.nets.geometry import RampGeometry
 from rampmerge.v2x.config import SidelinkConfig
@@ -478,11 +477,4 @@ def load_config(path: str | Path | None) -> ExperimentConfig:
     """Load a TOML config; ``None`` gives the embedded default (the paper's scenario)."""
     if path is None:
         return ExperimentConfig()
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError("--config", str(p), "an existing TOML file")
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("--config", str(p), f"valid TOML ({exc})") from None
-    return config_from_dict(data)
+    return config_from_dict(load_toml(path))

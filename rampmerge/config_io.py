@@ -9,9 +9,11 @@ Range checks live in each dataclass's ``__post_init__`` and raise :class:`Config
 from __future__ import annotations
 
 import dataclasses
+import tomllib
 import types
 import typing
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, Literal, TypeVar, get_args, get_origin, get_type_hints
 
 from rampmerge.errors import ConfigError
@@ -97,6 +99,17 @@ def to_mapping(obj: Any) -> dict[str, Any]:
         return v
 
     return plain(obj)
+
+
+def load_toml(path: str | Path, field: str = "--config") -> dict[str, Any]:
+    """The table of a TOML file; a missing file or bad TOML is a :class:`ConfigError` naming ``field``."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(field, str(p), "an existing TOML file")
+    try:
+        return tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(field, str(p), f"valid TOML ({exc})") from None
 
 
 def require(condition: bool, field: str, value: object, allowed: str) -> None:

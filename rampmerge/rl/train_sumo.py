@@ -15,14 +15,12 @@ exported actor, rewritten after every iteration) and ``train_config.toml`` (the 
 from __future__ import annotations
 
 import functools
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from rampmerge.config import ExperimentConfig
-from rampmerge.config_io import from_mapping, require, to_mapping
-from rampmerge.errors import ConfigError
+from rampmerge.config_io import from_mapping, load_toml, require, to_mapping
 from rampmerge.rl.parallel_env import ParallelMergeEnv, _AutoReset
 from rampmerge.rl.ppo import PPOConfig
 from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
@@ -47,14 +45,7 @@ class TrainConfig:
 def load_train_config(path: str | Path | None) -> TrainConfig:
     if path is None:
         return TrainConfig()
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError("--config", str(p), "an existing TOML file")
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("--config", str(p), f"valid TOML ({exc})") from None
-    return from_mapping(TrainConfig, data)
+    return from_mapping(TrainConfig, load_toml(path))
 
 
 def make_env(scenario: ExperimentConfig, env_config: SumoEnvConfig) -> SumoMergeEnv:
