@@ -17,13 +17,23 @@ Vehicles that violated Hard-C keep driving (``on_violation = "continue"``), so t
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from figlib import COLORS, CONTROLLERS, LABELS, FigureError, fail, pyplot, read_runs, run_sweep, save_png, sweep_file
+from figlib import (
+    COLORS,
+    CONTROLLERS,
+    LABELS,
+    FigureError,
+    fail,
+    pyplot,
+    read_runs,
+    run_figure_sweep,
+    save_png,
+    sweep_figure_parser,
+)
 from figlib import takeover_rows as load_takeover
 
 from rampmerge.sim.outputs import write_csv
@@ -118,18 +128,11 @@ def plot(env: pd.DataFrame, summary: pd.DataFrame, path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="folder for the sweep, the tables and the PNG")
-    parser.add_argument("--quick", action="store_true", help="3 seeds instead of 10 (fig_angles_quick.toml)")
-    parser.add_argument("--jobs", type=int, help="parallel runs (default: the usable cores)")
-    parser.add_argument("--tables-only", action="store_true", help="skip the sweep, only rebuild tables and PNG")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser = sweep_figure_parser(__doc__, "3 seeds instead of 10 (fig_angles_quick.toml)")
     args = parser.parse_args(argv)
-    rc = 0
-    if not args.tables_only:
-        rc = run_sweep(sweep_file("fig_angles", args.quick), args.out, args.jobs, args.quiet)
-        if rc not in (0, 1):
-            return rc
+    rc = run_figure_sweep(args, "fig_angles")
+    if rc not in (0, 1):
+        return rc
     try:
         runs = read_runs(args.out)
         takeover, outcomes = load_takeover(args.out, runs)

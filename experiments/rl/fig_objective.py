@@ -20,14 +20,24 @@ HBEFA fuel and CO2 of the whole run (all vehicles, main road included) / n_vehic
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from figlib import COLORS, CONTROLLERS, LABELS, FigureError, fail, pyplot, read_runs, run_sweep, save_png, sweep_file
+from figlib import (
+    COLORS,
+    CONTROLLERS,
+    LABELS,
+    FigureError,
+    fail,
+    pyplot,
+    read_runs,
+    run_figure_sweep,
+    save_png,
+    sweep_figure_parser,
+)
 
 from rampmerge.sim.outputs import write_csv
 from rampmerge.sweep.paired import paired_differences
@@ -146,18 +156,11 @@ def plot(table: pd.DataFrame, rates: pd.DataFrame, path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="folder for the sweep, the tables and the PNG")
-    parser.add_argument("--quick", action="store_true", help="2 seeds instead of 10 (fig_objective_quick.toml)")
-    parser.add_argument("--jobs", type=int, help="parallel runs (default: the usable cores)")
-    parser.add_argument("--tables-only", action="store_true", help="skip the sweep, only rebuild tables and PNG")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser = sweep_figure_parser(__doc__, "2 seeds instead of 10 (fig_objective_quick.toml)")
     args = parser.parse_args(argv)
-    rc = 0
-    if not args.tables_only:
-        rc = run_sweep(sweep_file("fig_objective", args.quick), args.out, args.jobs, args.quiet)
-        if rc not in (0, 1):
-            return rc
+    rc = run_figure_sweep(args, "fig_objective")
+    if rc not in (0, 1):
+        return rc
     try:
         runs = read_runs(args.out)
         derived = per_run(runs)

@@ -16,7 +16,6 @@ same traffic at t = 0; resumable) into ``--out``, then writes there:
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -29,9 +28,9 @@ from figlib import (
     fail,
     pyplot,
     read_runs,
-    run_sweep,
+    run_figure_sweep,
     save_png,
-    sweep_file,
+    sweep_figure_parser,
     takeover_rows,
 )
 
@@ -113,22 +112,15 @@ def plot(takeover: pd.DataFrame, vehicles: pd.DataFrame, seed: int, vehicle: str
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="folder for the sweep, the tables and the PNG")
-    parser.add_argument("--quick", action="store_true", help="reduced run (the same two episodes here)")
+    parser = sweep_figure_parser(__doc__, "reduced run (the same two episodes here)")
     parser.add_argument(
         "--vehicle", help="merging vehicle of panel (a) (default: the first one both controllers took over)"
     )
     parser.add_argument("--seed", type=int, help="episode seed of the panels (default: the sweep's first seed)")
-    parser.add_argument("--jobs", type=int, help="parallel runs (default: the usable cores)")
-    parser.add_argument("--tables-only", action="store_true", help="skip the sweep, only rebuild tables and PNG")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    rc = 0
-    if not args.tables_only:
-        rc = run_sweep(sweep_file("fig_trajectories", args.quick), args.out, args.jobs, args.quiet)
-        if rc not in (0, 1):
-            return rc
+    rc = run_figure_sweep(args, "fig_trajectories")
+    if rc not in (0, 1):
+        return rc
     try:
         runs = read_runs(args.out)
         seed = int(runs["seed"].iloc[0]) if args.seed is None else args.seed

@@ -7,6 +7,7 @@ trajectories, the per-vehicle outcome of a merging vehicle, and writing a PNG at
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -48,6 +49,24 @@ def run_sweep(path: Path, out: Path, jobs: int | None, quiet: bool) -> int:
     if quiet:
         argv.append("--quiet")
     return rampmerge_main(argv)
+
+
+def sweep_figure_parser(doc: str, quick_help: str) -> argparse.ArgumentParser:
+    """The options every sweep-backed figure script shares (--out, --quick, --jobs, --tables-only, --quiet)."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True, help="folder for the sweep, the tables and the PNG")
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    parser.add_argument("--jobs", type=int, help="parallel runs (default: the usable cores)")
+    parser.add_argument("--tables-only", action="store_true", help="skip the sweep, only rebuild tables and PNG")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def run_figure_sweep(args: argparse.Namespace, name: str) -> int:
+    """Run the figure's sweep (unless --tables-only); the sweep's exit code (0 or 1 lets the tables follow)."""
+    if args.tables_only:
+        return 0
+    return run_sweep(sweep_file(name, args.quick), args.out, args.jobs, args.quiet)
 
 
 def read_runs(sweep_dir: Path) -> pd.DataFrame:
