@@ -86,6 +86,7 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--quick", action="store_true", help="4 episodes, 1 repeat (smoke run)")
     parser.add_argument("--coupled", action="store_true", help="also time the V2X-coupled loop (40 interferers)")
+    parser.add_argument("--out", type=Path, default=Path("results/bench"), help="folder for loop.csv")
     args = parser.parse_args()
     episodes, repeats = (4, 1) if args.quick else (args.episodes, args.repeats)
     config = ExperimentConfig(sim=SimConfig(duration_s=40.0))
@@ -104,6 +105,11 @@ def main() -> int:
     print(f"  rampmerge loop (perfect)   : {o:8.3f} s   repeats {[round(x, 3) for x in ours]}")
     print(f"  ratio loop / bare sumo     : {o / b:8.2f}x   (target <= 3x)")
     print(f"  ratio loop / native libsumo: {o / n:8.2f}x   (the Python loop's own cost)")
+    rows = [
+        {"what": "bare sumo binary", "episodes": episodes, "median_wall_s": b, "ratio_to_bare_sumo": 1.0},
+        {"what": "native libsumo", "episodes": episodes, "median_wall_s": n, "ratio_to_bare_sumo": n / b},
+        {"what": "loop, perfect beliefs", "episodes": episodes, "median_wall_s": o, "ratio_to_bare_sumo": o / b},
+    ]
     if args.coupled:
         coupled = dataclasses.replace(config, beliefs=BeliefConfig(mode="v2x-enhanced", interferers=40))
         timings = [time_loop(coupled, seeds, net) for _ in range(repeats)]
@@ -115,6 +121,16 @@ def main() -> int:
         )
         print(f"  ratio coupled / bare sumo  : {c / b:8.2f}x   (target <= 10x)")
         print(f"  coupled speed              : {simulated / c:8.1f}x real time   (target >= 20x)")
+        rows.append({"what": "loop, V2X ESB-SPS, 40 interferers", "episodes": episodes, "median_wall_s": c,
+                     "ratio_to_bare_sumo": c / b})  # fmt: skip
+    import pandas as pd
+
+    from rampmerge.sim.outputs import write_csv
+
+    table = pd.DataFrame(rows)
+    table["simulated_s_per_wall_s"] = episodes * config.sim.duration_s / table["median_wall_s"]
+    write_csv(args.out / "loop.csv", table)
+    print(f"  wrote {args.out / 'loop.csv'}")
     return 0
 
 

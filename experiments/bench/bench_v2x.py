@@ -14,6 +14,7 @@ import argparse
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -46,7 +47,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sim-s", type=float, default=5.0, help="timed simulated seconds per repeat (N = 600: / 2.5)")
     ap.add_argument("--sizes", default="20,50,100,200,600", help="comma-separated vehicle counts")
     ap.add_argument("--rris", default="100,20", help="comma-separated RRIs [ms]")
+    ap.add_argument("--out", type=Path, default=Path("results/bench"), help="folder for v2x.csv and v2x.png")
     args = ap.parse_args(argv)
+    rows = []
     sizes = (20, 50) if args.quick else tuple(int(x) for x in args.sizes.split(","))
     repeats, sim_s = (1, 1.0) if args.quick else (args.repeats, args.sim_s)
     print(
@@ -64,7 +67,40 @@ def main(argv: list[str] | None = None) -> int:
             tgt = TARGETS.get((n, rri))
             tgt_s = (f"{'>=' + format(tgt, 'g') + 'x':>6}" + (" ok" if rate >= tgt else " NO")) if tgt else ""
             print(f"{n:5d} {rri:7d} {rate:15.2f} {1 / rate:15.4f} {ref_s} {up} {tgt_s}", flush=True)
+            rows.append({"vehicles": n, "rri_ms": rri, "sim_s_per_wall_s": rate, "ns3_wall_s_per_sim_s": ref})
+    write_results(rows, args.out)
     return 0
+
+
+def write_results(rows: list[dict], out: Path) -> None:
+    """``v2x.csv`` (vehicles, rri_ms, sim_s_per_wall_s, ns3_wall_s_per_sim_s) and ``v2x.png``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    from rampmerge.sim.outputs import write_csv
+
+    table = pd.DataFrame(rows)
+    write_csv(out / "v2x.csv", table)
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for rri, g in table.groupby("rri_ms"):
+        ax.loglog(g["vehicles"], g["sim_s_per_wall_s"], marker="o", label=f"rampmerge, RRI {rri} ms")
+    ref = table.dropna(subset=["ns3_wall_s_per_sim_s"]).drop_duplicates("vehicles")
+    if len(ref):
+        ns3 = 1.0 / ref["ns3_wall_s_per_sim_s"]
+        ax.loglog(ref["vehicles"], ns3, "k--", marker="x", label="ns-3 Mode 4, RRI 100 ms")
+    ax.axhline(1.0, color="grey", lw=0.8)
+    ax.set_xlabel("vehicles")
+    ax.set_ylabel("simulated s per wall s")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    tmp = out / ".v2x.tmp.png"
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(out / "v2x.png")
 
 
 if __name__ == "__main__":
