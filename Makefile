@@ -17,8 +17,9 @@ $(STAMP): pyproject.toml constraints.txt
 
 setup: $(STAMP)  ## venv + pinned install
 
-demo: $(STAMP)  ## one headless ramp-merge episode on the embedded defaults -> results/demo/
+demo: $(STAMP)  ## one headless ramp-merge episode on the embedded defaults -> results/demo/, and the same with the learned merge controller -> results/demo-rl/
 	$(BIN)/rampmerge run --seed $(SEED) --out results/demo
+	$(BIN)/rampmerge run --seed $(SEED) --config experiments/rl/demo_rl.toml --out results/demo-rl
 
 test: $(STAMP)  ## the whole test suite
 	$(BIN)/python -m pytest -q
