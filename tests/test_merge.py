@@ -143,3 +143,24 @@ def _write_random_policy(path):
         activation=np.array("tanh"),
         format_version=np.array(1),
     )
+
+
+def test_steering_rate_limit_bounds_the_applied_steering_in_the_loop(default_net):
+    """With merge.max_steer_rate_deg_per_s the shipped policy's steering changes by at most rate x dT per step."""
+    limit_deg_per_s = 5.0
+
+    def steering_steps(extra):
+        config = config_from_dict({"merge": {"controller": "rl", "policy": "models/ppo_merge.npz", **extra},
+                                   "sim": {"duration_s": 15.0}})  # fmt: skip
+        result = run_episode(config, split_seed(2), default_net)
+        by_vehicle = {}
+        for r in result.trajectory_rows:
+            if r[12] == "rl":
+                by_vehicle.setdefault(r[1], []).append(r[11])
+        return np.concatenate([np.abs(np.diff(s)) for s in by_vehicle.values() if len(s) > 1])
+
+    limited = steering_steps({"max_steer_rate_deg_per_s": limit_deg_per_s})
+    free = steering_steps({})
+    assert limited.size > 20 and free.size > 20
+    assert limited.max() <= np.radians(limit_deg_per_s) * 0.1 + 1e-9
+    assert free.max() > np.radians(limit_deg_per_s) * 0.1  # the policy alone steers faster
