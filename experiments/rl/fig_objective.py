@@ -41,7 +41,7 @@ from figlib import (
 
 from rampmerge.sim.outputs import write_csv
 from rampmerge.sweep.paired import paired_differences
-from rampmerge.sweep.stats import describe
+from rampmerge.sweep.stats import describe, wilson
 
 DENSITY = "traffic.density_max_veh_per_km"
 CELL = ["controller", DENSITY]
@@ -105,16 +105,6 @@ def pooled_rates(runs: pd.DataFrame) -> pd.DataFrame:
             row.update({name: k, f"{name}_rate": k / n if n else math.nan, f"{name}_low": low, f"{name}_high": high})
         rows.append(row)
     return pd.DataFrame(rows).sort_values(["controller", DENSITY], key=_controller_key).reset_index(drop=True)
-
-
-def wilson(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k / n (NaN for n = 0)."""
-    if n == 0:
-        return math.nan, math.nan
-    p = k / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def plot(table: pd.DataFrame, rates: pd.DataFrame, path: Path) -> None:

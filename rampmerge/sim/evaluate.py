@@ -20,18 +20,6 @@ from pathlib import Path
 from rampmerge.config import ExperimentConfig
 
 FIRST_EVAL_SEED = 1_000_000
-Z95 = 1.959963984540054
-
-
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion k / n."""
-    if n == 0:
-        return (float("nan"), float("nan"))
-    p = k / n
-    denom = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
 
 
 def evaluation_config(config: ExperimentConfig, controller: str, policy: str, beliefs: str | None) -> ExperimentConfig:
@@ -86,7 +74,7 @@ def aggregate(rows: list[dict[str, object]]) -> dict[str, float]:
     """Rates with Wilson 95% CIs over all merging vehicles; objective per vehicle with a t-based 95% CI."""
     import numpy as np
 
-    from rampmerge.sweep.stats import t_quantile
+    from rampmerge.sweep.stats import describe, wilson
 
     n = int(sum(r["merging_vehicles"] for r in rows))
     out: dict[str, float] = {"episodes": float(len(rows)), "merging_vehicles": float(n)}
@@ -98,11 +86,7 @@ def aggregate(rows: list[dict[str, object]]) -> dict[str, float]:
     out["sumo_collisions"] = float(sum(r["sumo_collisions"] for r in rows))
     per_vehicle = np.array([r["objective_total"] / r["merging_vehicles"] for r in rows if r["merging_vehicles"]])
     out["objective_per_vehicle"] = float(per_vehicle.mean()) if per_vehicle.size else float("nan")
-    if per_vehicle.size > 1:
-        half = t_quantile(0.975, per_vehicle.size - 1) * per_vehicle.std(ddof=1) / math.sqrt(per_vehicle.size)
-    else:
-        half = float("nan")
-    out["objective_per_vehicle_ci_half"] = float(half)
+    out["objective_per_vehicle_ci_half"] = describe(per_vehicle.tolist())["ci95_half_width"]
     lat = [r["max_abs_lateral_accel_mps2"] for r in rows if not math.isnan(r["max_abs_lateral_accel_mps2"])]
     out["max_abs_lateral_accel_mps2"] = float(max(lat)) if lat else float("nan")
     out["fuel_g_per_episode"] = float(np.mean([r["fuel_g"] for r in rows]))

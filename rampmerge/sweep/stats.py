@@ -94,3 +94,18 @@ def describe(values: Sequence[float], level: float = 0.95) -> dict[str, float]:
         "ci95_low": mean - half,
         "ci95_high": mean + half,
     }
+
+
+Z95 = 1.959963984540054
+"""Standard normal 0.975 quantile."""
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion k / n (NaN for n = 0)."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
