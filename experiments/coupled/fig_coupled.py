@@ -20,8 +20,8 @@ from pathlib import Path
 import pandas as pd
 
 from rampmerge.sim.outputs import write_csv
+from rampmerge.stats import describe
 from rampmerge.sweep.paired import paired_differences
-from rampmerge.sweep.stats import describe
 
 CELL = ["beliefs.mode", "beliefs.interferers", "beliefs.correction", "sim.safety_net"]
 METRICS = [

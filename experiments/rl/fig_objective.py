@@ -40,8 +40,8 @@ from figlib import (
 )
 
 from rampmerge.sim.outputs import write_csv
+from rampmerge.stats import describe, wilson
 from rampmerge.sweep.paired import paired_differences
-from rampmerge.sweep.stats import describe, wilson
 
 DENSITY = "traffic.density_max_veh_per_km"
 CELL = ["controller", DENSITY]

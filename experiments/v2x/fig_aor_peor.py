@@ -17,9 +17,9 @@ import sys
 from pathlib import Path
 
 from rampmerge.errors import ConfigError, RampmergeError
+from rampmerge.stats import describe
 from rampmerge.v2x.cli import csv_text, write_text_atomic
 from rampmerge.v2x.merge_aoi import AOI_TH_MS, D_M, E_TH_M, aor_column, peor_column
-from rampmerge.v2x.metrics import mean_ci95
 
 logger = logging.getLogger("fig_aor_peor")
 
@@ -44,20 +44,26 @@ def _rows(metric: str, runs) -> dict[str, list]:
     return cols
 
 
+def _mean_ci(values) -> tuple[float, float, int]:
+    """Mean, t-based 95% half width and n over the seeds that have a value."""
+    d = describe([float(v) for v in values if v == v])  # NaN != NaN: seeds without a value are left out
+    return d["mean"], d["ci95_half_width"], d["n"]
+
+
 def _aggregate(cols: dict[str, list], th_name: str) -> tuple[dict, dict]:
     import pandas as pd
 
     df = pd.DataFrame(cols)
     summary = {"scheme": [], "interferers": [], th_name: [], "d_m": [], "mean": [], "ci95": [], "n": []}
     for (scheme, itf, th, d), g in df.groupby(["scheme", "interferers", th_name, "d_m"], sort=True):
-        mean, half, n = mean_ci95(g["value"].to_numpy())
+        mean, half, n = _mean_ci(g["value"])
         for k, v in zip(summary, (scheme, itf, th, d, mean, half, n), strict=False):
             summary[k].append(v)
     wide = df.pivot_table(index=["interferers", th_name, "d_m", "seed"], columns="scheme", values="value")
     diff = {"scheme": [], "interferers": [], th_name: [], "d_m": [], "mean_diff": [], "ci95": [], "n": []}
     for scheme in (s for s in wide.columns if s != "standard"):
         for (itf, th, d), g in wide.groupby(level=[0, 1, 2], sort=True):
-            mean, half, n = mean_ci95((g[scheme] - g["standard"]).to_numpy())
+            mean, half, n = _mean_ci(g[scheme] - g["standard"])
             for k, v in zip(diff, (scheme, itf, th, d, mean, half, n), strict=False):
                 diff[k].append(v)
     return summary, diff

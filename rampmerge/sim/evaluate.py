@@ -74,7 +74,7 @@ def aggregate(rows: list[dict[str, object]]) -> dict[str, float]:
     """Rates with Wilson 95% CIs over all merging vehicles; objective per vehicle with a t-based 95% CI."""
     import numpy as np
 
-    from rampmerge.sweep.stats import describe, wilson
+    from rampmerge.stats import describe, wilson
 
     n = int(sum(r["merging_vehicles"] for r in rows))
     out: dict[str, float] = {"episodes": float(len(rows)), "merging_vehicles": float(n)}

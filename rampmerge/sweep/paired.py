@@ -2,7 +2,7 @@
 
 Every cell of a sweep runs the same seeds, so two cells that differ in one factor only (say the MAC scheme)
 can be compared seed by seed: the difference per seed removes the variance the two share (same traffic, same
-channel draws where the choices coincide). The CI is the t-based one of :func:`rampmerge.sweep.stats.describe`.
+channel draws where the choices coincide). The CI is the t-based one of :func:`rampmerge.stats.describe`.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import pandas as pd
 
-from rampmerge.sweep.stats import describe
+from rampmerge.stats import describe
 
 
 def paired_differences(

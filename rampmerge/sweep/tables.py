@@ -16,8 +16,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from rampmerge.stats import describe
 from rampmerge.sweep.spec import RunPlan, SweepSpec, flatten
-from rampmerge.sweep.stats import describe
 
 RUN_COLUMNS = ("run_id", "cell_id", "seed")
 AGGREGATE_STATS = ("n", "n_missing", "mean", "std", "ci95_low", "ci95_high", "ci95_half_width")

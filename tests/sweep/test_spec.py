@@ -8,8 +8,8 @@ import pytest
 
 from rampmerge.cli import main
 from rampmerge.errors import ConfigError
+from rampmerge.stats import describe, t_quantile
 from rampmerge.sweep.spec import load_sweep, parse_sweep, plan_runs
-from rampmerge.sweep.stats import describe, t_quantile
 
 
 def test_grid_times_seeds_in_file_order():

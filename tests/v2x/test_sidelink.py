@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from rampmerge.errors import ConfigError
+from rampmerge.stats import describe
 from rampmerge.v2x.config import ChannelConfig, MacConfig, SidelinkConfig
 from rampmerge.v2x.highway import Highway, HighwayConfig
-from rampmerge.v2x.metrics import PdrAccumulator, link_average_aoi, mean_ci95
+from rampmerge.v2x.metrics import PdrAccumulator, link_average_aoi
 from rampmerge.v2x.sidelink import CAUSE_COLLISION, SidelinkEngine
 
 
@@ -137,8 +138,8 @@ def test_sensing_beats_random_selection_on_collisions():
             m = (dist < 150) & (sf >= 1000)
             shares[scheme] = np.mean(cause[m] == CAUSE_COLLISION)
         diffs.append(shares["random"] - shares["standard"])
-    mean, half, _n = mean_ci95(np.array(diffs))
-    assert mean - half > 0, (diffs, mean, half)
+    ci = describe(diffs)
+    assert ci["ci95_low"] > 0, (diffs, ci)
 
 
 def test_vehicles_join_and_leave():

@@ -1,9 +1,9 @@
-"""Summary statistics of the aggregate table, in plain Python so the numbers are the same everywhere.
+"""Summary statistics shared by every layer (sweeps, evaluation, figures), in plain Python.
 
-The 95% confidence interval of a cell's mean over its n seeds is the Student-t interval
-``mean +- t_{0.975, n-1} * std / sqrt(n)``, with ``std`` the sample standard deviation (ddof = 1); it
-needs n >= 2. The t quantile is computed here (regularised incomplete beta + bisection) so that scipy
-is not a dependency.
+One implementation, so the numbers are the same everywhere. The 95% confidence interval of a mean over
+n seeds is the Student-t interval ``mean +- t_{0.975, n-1} * std / sqrt(n)``, with ``std`` the sample
+standard deviation (ddof = 1); it needs n >= 2. The t quantile is computed here (regularised incomplete
+beta + bisection) so that scipy is not a dependency.
 """
 
 from __future__ import annotations
