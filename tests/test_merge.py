@@ -164,3 +164,56 @@ def test_steering_rate_limit_bounds_the_applied_steering_in_the_loop(default_net
     assert limited.size > 20 and free.size > 20
     assert limited.max() <= np.radians(limit_deg_per_s) * 0.1 + 1e-9
     assert free.max() > np.radians(limit_deg_per_s) * 0.1  # the policy alone steers faster
+
+
+def _write_constant_policy(path, accel_c=(10.0, 1.1), steer_c=(6.0, 5.0)):
+    """An actor whose Beta concentrations are fixed by the last bias: (c1, c0) for a and for delta."""
+
+    def inverse_softplus(c):
+        return np.log(np.expm1(c - 1.0))
+
+    b1 = inverse_softplus(np.array([accel_c[0], steer_c[0], accel_c[1], steer_c[1]]))
+    np.savez(
+        path,
+        W0=np.zeros((8, 9), np.float32),
+        b0=np.zeros(8, np.float32),
+        W1=np.zeros((4, 8), np.float32),
+        b1=b1.astype(np.float32),
+        n_layers=np.array(2),
+        action_low=np.array([-3.0, -0.2617993877991494]),
+        action_high=np.array([3.0, 0.2617993877991494]),
+        activation=np.array("tanh"),
+        format_version=np.array(1),
+    )
+    return -3.0 + 6.0 * accel_c[0] / sum(accel_c), -0.2617993877991494 + 0.5235987755982988 * steer_c[0] / sum(steer_c)
+
+
+@pytest.mark.parametrize("lateral_only", [True, False])
+def test_lateral_only_takes_the_acceleration_from_cacc_and_the_steering_from_the_policy(
+    default_net, tmp_path, monkeypatch, lateral_only
+):
+    """merge.lateral_only: a = SUMO's CACC answer (v_cacc - v) / dT, clipped; delta = the policy's. Without it
+    both come from the policy (here a constant 2.4 m/s^2 and 1.36 degrees)."""
+    policy_accel, policy_steer = _write_constant_policy(tmp_path / "p.npz")
+    config = config_from_dict({"merge": {"controller": "rl", "policy": str(tmp_path / "p.npz"),
+                                         "lateral_only": lateral_only}, "sim": {"duration_s": 12.0}})  # fmt: skip
+    seen = []
+    command = MergeTakeover.command
+
+    def spy(self, mv, believed, cacc_speed_mps, action):
+        v = float(mv.state.speed_mps[0])
+        command(self, mv, believed, cacc_speed_mps, action)
+        seen.append((v, cacc_speed_mps, mv.last_accel_mps2, mv.steers[-1]))
+
+    monkeypatch.setattr(MergeTakeover, "command", spy)
+    run_episode(config, split_seed(2), default_net)
+    v, v_cacc, accel, steer = (np.array(c) for c in zip(*seen, strict=True))
+    assert len(seen) > 50
+    np.testing.assert_allclose(steer, policy_steer, atol=1e-6)  # the policy's either way (float32 weights)
+    if lateral_only:
+        dt, vehicle = config.sim.step_length_s, config.vehicle
+        expected = np.clip((v_cacc - v) / dt, -vehicle.decel_mps2, vehicle.accel_mps2)
+        np.testing.assert_allclose(accel, expected, atol=1e-9)
+        assert np.abs(accel - policy_accel).max() > 0.5  # CACC's answer, not the policy's
+    else:
+        np.testing.assert_allclose(accel, policy_accel, atol=1e-5)

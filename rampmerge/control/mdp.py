@@ -42,6 +42,9 @@ class ObservationConfig:
     """L in y_f = y_r + L sin(Phi) (paper: the wheelbase, 4.5 m)."""
     sensing_range_m: float = 100.0
     """Neighbours farther than this in x count as absent; dx is clipped to it (m)."""
+    gap_scale_m: float = 100.0
+    """dx / this (m). A policy is trained for one value and carries it in its ``.npz``
+    (:mod:`rampmerge.control.policy_numpy`), so the loop feeds it the observation it was trained on."""
     x_scale_m: float = 175.0
     """x / L_m: the merging area [-175, 0] m maps to [-1, 0]."""
     y_scale_m: float = 3.75
@@ -57,6 +60,7 @@ class ObservationConfig:
         for name in (
             "wheelbase_m",
             "sensing_range_m",
+            "gap_scale_m",
             "x_scale_m",
             "y_scale_m",
             "speed_scale_mps",
@@ -67,7 +71,7 @@ class ObservationConfig:
 
     def scales(self) -> FloatArray:
         """Divisors per observation entry, in :data:`OBS_NAMES` order."""
-        r = self.sensing_range_m
+        r = self.gap_scale_m
         v = self.rel_speed_scale_mps
         return np.array(
             [self.x_scale_m, self.y_scale_m, self.y_scale_m, self.speed_scale_mps, self.heading_scale_rad, r, v, r, v]

@@ -4,6 +4,9 @@ The network is Linear -> tanh -> ... -> Linear (4 outputs); concentrations c = s
 concentration1 = c[:2], concentration0 = c[2:] per action entry (a, delta). The deterministic action is
 the Beta mean c1 / (c1 + c0) scaled to [low, high]; :meth:`NumpyPolicy.sample` draws from the Betas with
 a caller-owned generator (unit samples clipped to [1e-6, 1 - 1e-6] as in training).
+
+File format 2 adds ``observation_gap_scale_m``, the dx divisor of the observation the actor was trained on
+(:class:`rampmerge.control.mdp.ObservationConfig`); format 1 files predate it and used 100 m.
 """
 
 from __future__ import annotations
@@ -16,7 +19,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from rampmerge.errors import ConfigError
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+LEGACY_GAP_SCALE_M = 100.0
+"""The dx divisor of format-1 files."""
 _EPS = 1e-6
 
 
@@ -28,6 +33,8 @@ class NumpyPolicy:
     biases: tuple[NDArray[np.float64], ...]
     action_low: NDArray[np.float64]
     action_high: NDArray[np.float64]
+    observation_gap_scale_m: float = LEGACY_GAP_SCALE_M
+    """dx divisor of the observation this actor expects (m)."""
 
     @classmethod
     def load(cls, path: str | Path) -> NumpyPolicy:
@@ -36,12 +43,14 @@ class NumpyPolicy:
             raise ConfigError("policy", str(p), "an existing .npz exported by rampmerge.rl.export")
         with np.load(p, allow_pickle=False) as data:
             version = int(data["format_version"])
-            if version != FORMAT_VERSION:
-                raise ConfigError("policy", str(p), f"format_version {FORMAT_VERSION} (file has {version})")
+            if version not in (1, FORMAT_VERSION):
+                raise ConfigError("policy", str(p), f"format_version 1 or {FORMAT_VERSION} (file has {version})")
             n = int(data["n_layers"])
             weights = tuple(data[f"W{i}"].astype(np.float64) for i in range(n))
             biases = tuple(data[f"b{i}"].astype(np.float64) for i in range(n))
-            return cls(weights, biases, data["action_low"].astype(np.float64), data["action_high"].astype(np.float64))
+            gap_scale = float(data["observation_gap_scale_m"]) if version >= 2 else LEGACY_GAP_SCALE_M
+            low, high = data["action_low"].astype(np.float64), data["action_high"].astype(np.float64)
+            return cls(weights, biases, low, high, gap_scale)
 
     def concentrations(self, obs: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(concentration1, concentration0), each [..., 2], for observations [..., obs_dim]."""

@@ -18,6 +18,7 @@ from tensordict.nn import InteractionType, TensorDictModule
 from torch import nn
 from torchrl.modules import ProbabilisticActor, ValueOperator
 
+from rampmerge.config_io import require
 from rampmerge.control.mdp import OBS_DIM
 from rampmerge.rl.distributions import ScaledBeta
 
@@ -37,6 +38,15 @@ class NetworkConfig:
     accel_min_mps2: float = -3.0
     accel_max_mps2: float = 3.0
     steer_max_deg: float = 15.0
+    init_concentration: float = 1.0 + math.log(2.0)
+    """Both Beta concentrations of every action entry at initialisation (the output bias is set to
+    softplus^-1(c - 1); the weights start near zero). The default 1 + ln 2 is a zero bias (CleanRL's init):
+    Beta(1.69, 1.69), a steering standard deviation of 7 degrees, which drives most vehicles off the road in
+    the first iterations. Larger values start with less exploration noise (Beta(c, c) has standard
+    deviation 1 / (2 sqrt(2c + 1)) of the action range)."""
+
+    def __post_init__(self) -> None:
+        require(self.init_concentration > 1.0, "ppo.network.init_concentration", self.init_concentration, "> 1")
 
     @property
     def action_low(self) -> list[float]:
@@ -67,6 +77,8 @@ class BetaHead(nn.Module):
     def __init__(self, cfg: NetworkConfig) -> None:
         super().__init__()
         self.net = mlp([cfg.obs_dim, *cfg.hidden, 4])
+        # softplus^-1(c - 1), so that softplus(bias) + 1 = c when the (small) weights contribute nothing
+        nn.init.constant_(self.net[-1].bias, math.log(math.expm1(cfg.init_concentration - 1.0)))
 
     def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         out = self.net(observation)

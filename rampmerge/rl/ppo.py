@@ -55,6 +55,9 @@ class PPOConfig:
     """Passes over the batch per update (the paper's N updates per buffer; CleanRL's 10)."""
     lr: float = 5e-5
     """Adam learning rate for actor and critic (authors: 5e-5)."""
+    lr_schedule: str = "constant"
+    """``"constant"`` (authors) or ``"linear"``: lr x (1 - i / iterations) at iteration i (CleanRL's annealing;
+    a deviation that lets the last iterations of a fixed budget refine rather than move the policy)."""
     max_grad_norm: float = 0.5
     """Gradient-norm clip (CleanRL's 0.5)."""
     normalize_advantage: bool = True
@@ -62,10 +65,10 @@ class PPOConfig:
     entropy_coeff: float = 1e-3
     """Deviation: small entropy bonus (the paper has none); 0 disables it."""
     critic_coeff: float = 0.5
+    """Weight of the value loss (squared error, the paper's Loss_V)."""
     reward_scale: float = 0.01
     """Deviation: rewards are multiplied by this for learning (returns of order -800 .. 150 would otherwise
     make the value loss dominate the clipped gradient); logged episode rewards stay unscaled."""
-    """Weight of the value loss (squared error, the paper's Loss_V)."""
     iterations: int = 100
     """Updates per training run."""
     seed: int = 0
@@ -80,6 +83,7 @@ class PPOConfig:
         require(self.minibatch_size >= 1, "ppo.minibatch_size", self.minibatch_size, ">= 1")
         require(self.epochs >= 1, "ppo.epochs", self.epochs, ">= 1")
         require(self.lr > 0, "ppo.lr", self.lr, "> 0")
+        require(self.lr_schedule in ("constant", "linear"), "ppo.lr_schedule", self.lr_schedule, "constant or linear")
         require(self.entropy_coeff >= 0, "ppo.entropy_coeff", self.entropy_coeff, ">= 0")
         require(self.reward_scale > 0, "ppo.reward_scale", self.reward_scale, "> 0")
         require(self.iterations >= 0, "ppo.iterations", self.iterations, ">= 0")
@@ -166,8 +170,11 @@ def collect(actor: torch.nn.Module, cursor: _EnvCursor, frames: int) -> Rollout:
 class PPOTrainer:
     """Actor, critic, GAE, ClipPPOLoss and Adam for one training run on ``env``."""
 
-    def __init__(self, env: MergeEnv, cfg: PPOConfig) -> None:
+    def __init__(self, env: MergeEnv, cfg: PPOConfig, metadata: dict[str, float] | None = None) -> None:
+        """``metadata``: numbers saved with every checkpoint (e.g. the observation's gap scale, which the
+        exported actor must carry)."""
         self.cfg = cfg
+        self.metadata = dict(metadata or {})
         torch.manual_seed(cfg.seed)
         self.actor = build_actor(cfg.network)
         self.critic = build_critic(cfg.network)
@@ -196,6 +203,13 @@ class PPOTrainer:
         self.iteration = 0
         self.env_steps = 0
         self.cursor = _EnvCursor(env, cfg.seed)
+
+    def learning_rate(self) -> float:
+        """The learning rate of the next update (see ``PPOConfig.lr_schedule``)."""
+        cfg = self.cfg
+        if cfg.lr_schedule == "constant" or cfg.iterations == 0:
+            return cfg.lr
+        return cfg.lr * max(1.0 - self.iteration / cfg.iterations, 0.0)
 
     # -- one iteration -----------------------------------------------------------------------------------
     def update(self, flat: TensorDict) -> dict[str, float]:
@@ -239,6 +253,8 @@ class PPOTrainer:
     def iterate(self) -> dict[str, float]:
         """Collect, compute per-agent GAE on the valid entries, update; the iteration's metrics."""
         start = time.perf_counter()
+        for group in self.optim.param_groups:
+            group["lr"] = self.learning_rate()
         rollout = collect(self.actor, self.cursor, self.cfg.frames_per_batch)
         arrays = dict(rollout.arrays, reward=rollout.arrays["reward"] * self.cfg.reward_scale)
         flat = compute_advantages(flatten_valid(arrays, rollout.valid), self.gae)
@@ -259,6 +275,7 @@ class PPOTrainer:
             "road_edge_rate": outcomes.count("road_edge") / count,
             "timeout_rate": outcomes.count("timeout") / count,
             "env_steps_per_s": rollout.env_steps / max(rollout.wall_s, 1e-9),
+            "lr": self.optim.param_groups[0]["lr"],
             **metrics,
             "wall_s": time.perf_counter() - start,
         }
@@ -275,6 +292,7 @@ class PPOTrainer:
             "env_steps": self.env_steps,
             "episode": self.cursor.episode,
             "torch_rng": torch.get_rng_state(),
+            **self.metadata,
         }
 
     def save(self, path: str | Path) -> None:
@@ -300,16 +318,17 @@ def train(
     resume: bool = True,
     on_iteration: Callable[[dict[str, float]], None] | None = None,
     on_save: Callable[[PPOTrainer], None] | None = None,
+    metadata: dict[str, float] | None = None,
 ) -> PPOTrainer:
     """Train for ``cfg.iterations`` updates, appending to ``progress.csv`` and saving ``checkpoint.pt`` each time.
 
     With ``resume`` and an existing checkpoint in ``out_dir``, continues from it (the CSV is appended).
     ``on_iteration`` receives each row (the CLI drives its progress bar from it); ``on_save`` receives the
-    trainer after each checkpoint (e.g. to export the actor).
+    trainer after each checkpoint (e.g. to export the actor); ``metadata`` is saved in every checkpoint.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    trainer = PPOTrainer(env_factory(), cfg)
+    trainer = PPOTrainer(env_factory(), cfg, metadata)
     ckpt = out / CHECKPOINT_NAME
     if resume and ckpt.is_file():
         trainer.load(ckpt)

@@ -46,11 +46,14 @@ class SumoEnvConfig:
     """A vehicle still under RL control after this long is truncated and removed (s)."""
     end_when_merged: bool = True
     """End the episode once every ramp vehicle has finished (saves simulating main-road traffic alone)."""
+    observation_gap_scale_m: float = 100.0
+    """dx divisor of the observation (m); exported with the policy so the loop normalises the same way."""
     reward: reward.RewardConfig = field(default_factory=reward.RewardConfig)
 
     def __post_init__(self) -> None:
         require(self.n_slots >= 1, "env.n_slots", self.n_slots, ">= 1")
         require(self.vehicle_timeout_s > 0, "env.vehicle_timeout_s", self.vehicle_timeout_s, "> 0")
+        require(self.observation_gap_scale_m > 0, "env.observation_gap_scale_m", self.observation_gap_scale_m, "> 0")
 
 
 def training_scenario(config: ExperimentConfig) -> ExperimentConfig:
@@ -62,7 +65,7 @@ def training_scenario(config: ExperimentConfig) -> ExperimentConfig:
 
 class _SlotTakeover(MergeTakeover):
     def __init__(self, config: ExperimentConfig, env: SumoMergeEnv) -> None:
-        super().__init__(config, load_policy=False)
+        super().__init__(config, load_policy=False, gap_scale_m=env.env_config.observation_gap_scale_m)
         self._env = env
 
     def accepts_rl(self, vehicle_id: str) -> bool:

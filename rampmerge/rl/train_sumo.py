@@ -78,6 +78,7 @@ def train_from_config(cfg: TrainConfig, out_dir: Path, on_iteration=None) -> Pat
         made.append(env)
         return env
 
+    gap_scale = cfg.env.observation_gap_scale_m
     try:
         trainer = ppo.train(
             factory,
@@ -85,14 +86,15 @@ def train_from_config(cfg: TrainConfig, out_dir: Path, on_iteration=None) -> Pat
             out_dir,
             resume=True,
             on_iteration=on_iteration,
-            on_save=lambda t: export_actor_npz(t.actor, cfg.ppo.network, policy),
+            on_save=lambda t: export_actor_npz(t.actor, cfg.ppo.network, policy, gap_scale),
+            metadata={"observation_gap_scale_m": gap_scale},
         )
     finally:
         for env in made:
             close = getattr(env, "close", None) or getattr(getattr(env, "env", None), "close", None)
             if close is not None:
                 close()
-    export_actor_npz(trainer.actor, cfg.ppo.network, policy)
+    export_actor_npz(trainer.actor, cfg.ppo.network, policy, gap_scale)
     return policy
 
 

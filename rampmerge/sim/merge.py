@@ -21,6 +21,7 @@ speed turned into a = (v_cacc - v) / dT.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -111,13 +112,20 @@ class MergeVehicle:
 class MergeTakeover:
     """State of every taken-over vehicle of one episode, and the pure parts of its control."""
 
-    def __init__(self, config: ExperimentConfig, policy: NumpyPolicy | None = None, load_policy: bool = True) -> None:
+    def __init__(
+        self,
+        config: ExperimentConfig,
+        policy: NumpyPolicy | None = None,
+        load_policy: bool = True,
+        gap_scale_m: float | None = None,
+    ) -> None:
+        """``gap_scale_m`` is the observation's dx divisor when no policy is loaded (the RL environment's);
+        with a policy, the one it was trained on is used."""
         self.config = config
         self.merge: MergeConfig = config.merge
         self.bicycle = bicycle_config(config)
         self.two_point = two_point_config(config)
         self.road = collision.RoadArea.from_geometry(config.geometry, self.merge.ramp_tail_m)
-        self.observation = mdp.ObservationConfig(wheelbase_m=self.merge.wheelbase_m)
         self.length_m = config.vehicle.length_m
         self.width_m = config.vehicle.width_m
         if policy is None and self.merge.controller == "rl" and load_policy:
@@ -126,6 +134,10 @@ class MergeTakeover:
                 raise ConfigError("merge.policy", self.merge.policy, "an existing .npz exported by rampmerge.rl")
             policy = NumpyPolicy.load(path)
         self.policy = policy
+        if policy is not None:
+            gap_scale_m = policy.observation_gap_scale_m
+        obs = mdp.ObservationConfig(wheelbase_m=self.merge.wheelbase_m)
+        self.observation = obs if gap_scale_m is None else dataclasses.replace(obs, gap_scale_m=gap_scale_m)
         self.active: dict[str, MergeVehicle] = {}
         self.outcomes: dict[str, str] = {}
         """Finished vehicles: "success", "collision", "road_edge" (first violation), "timeout" (episode end)."""

@@ -12,7 +12,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from rampmerge.control.policy_numpy import NumpyPolicy
 from rampmerge.rl.distributions import ScaledBeta
 from rampmerge.rl.export import export_actor_npz
-from rampmerge.rl.models import NetworkConfig, build_actor
+from rampmerge.rl.models import BetaHead, NetworkConfig, build_actor
 
 
 def test_scaled_beta_support_logprob_and_mean():
@@ -43,3 +43,33 @@ def test_numpy_export_matches_torch_deterministic_actions(tmp_path):
     assert np.all(np.abs(torch_actions[:, 1]) <= math.radians(15.0))
     samples = policy.sample(obs.numpy(), np.random.default_rng(0))
     assert np.all(samples[:, 0] > -3.0) and np.all(samples[:, 0] < 3.0)
+
+
+def test_policy_file_carries_the_observation_gap_scale(tmp_path):
+    """Format 2 records the dx divisor the actor was trained with; format 1 files mean 100 m. The loop's
+    observation of a loaded policy uses it, so dx = 10 m reaches a 20-m policy as 0.5."""
+    from rampmerge.config import config_from_dict
+    from rampmerge.sim.merge import MergeTakeover
+
+    cfg = NetworkConfig()
+    path = export_actor_npz(build_actor(cfg), cfg, tmp_path / "p20.npz", observation_gap_scale_m=20.0)
+    policy = NumpyPolicy.load(path)
+    assert policy.observation_gap_scale_m == 20.0
+    with np.load(path) as data:
+        legacy = {k: data[k] for k in data.files if k != "observation_gap_scale_m"}
+    legacy["format_version"] = np.array(1)
+    np.savez(tmp_path / "v1.npz", **legacy)
+    assert NumpyPolicy.load(tmp_path / "v1.npz").observation_gap_scale_m == 100.0
+    takeover = MergeTakeover(config_from_dict({"merge": {"controller": "rl", "policy": str(path)}}))
+    assert takeover.observation.scales()[5] == 20.0 and takeover.observation.scales()[7] == 20.0
+
+
+def test_initial_concentrations_follow_the_config():
+    """The last bias is softplus^-1(c - 1): the untrained actor's Betas have concentrations ~c (the last
+    layer's weights are orthogonal with gain 0.01, so inputs move them only slightly)."""
+    torch.manual_seed(0)
+    for c in (1.0 + math.log(2.0), 8.0):
+        head = next(m for m in build_actor(NetworkConfig(init_concentration=c)).modules() if isinstance(m, BetaHead))
+        c1, c0 = head(torch.randn(32, 9))
+        np.testing.assert_allclose(c1.detach().numpy(), c, atol=0.05)
+        np.testing.assert_allclose(c0.detach().numpy(), c, atol=0.05)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 
 import numpy as np
@@ -71,3 +72,18 @@ def test_checkpoint_weights_only_and_resume(tmp_path):
     assert resumed.env_steps > first.env_steps
     with (tmp_path / ppo.PROGRESS_NAME).open() as fh:
         assert [r["iteration"] for r in csv.DictReader(fh)] == ["1.0", "2.0"]
+
+
+def test_linear_learning_rate_schedule_and_checkpoint_metadata(tmp_path):
+    torch.set_num_threads(1)
+    cfg = dataclasses.replace(smoke_cfg(2), lr=1e-3, lr_schedule="linear")
+    rows: list[dict[str, float]] = []
+    ppo.train(env_factory, cfg, tmp_path, on_iteration=rows.append, metadata={"observation_gap_scale_m": 20.0})
+    assert [r["lr"] for r in rows] == [1e-3, 0.5e-3]  # lr x (1 - i / iterations) for i = 0, 1
+    state = torch.load(tmp_path / ppo.CHECKPOINT_NAME, weights_only=True)
+    assert state["observation_gap_scale_m"] == 20.0
+    from rampmerge.control.policy_numpy import NumpyPolicy
+    from rampmerge.rl.export import export_checkpoint_npz
+
+    policy = NumpyPolicy.load(export_checkpoint_npz(tmp_path / ppo.CHECKPOINT_NAME, tmp_path / "p.npz"))
+    assert policy.observation_gap_scale_m == 20.0
