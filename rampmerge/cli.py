@@ -11,6 +11,7 @@ import dataclasses
 import importlib
 import logging
 import sys
+import tempfile
 from pathlib import Path
 
 from rampmerge import __version__
@@ -111,6 +112,20 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _npz_policy(policy: str, tmp: Path) -> str:
+    """``policy`` itself for an exported ``.npz``; a training checkpoint (``.pt``) is exported into ``tmp``
+    first (that needs torch; the evaluation itself never does)."""
+    if not policy.endswith(".pt"):
+        return policy
+    if not Path(policy).is_file():
+        raise ConfigError("--policy", policy, "an existing .npz policy or checkpoint.pt")
+    try:
+        from rampmerge.rl.export import export_checkpoint_npz
+    except ImportError:
+        raise ConfigError("--policy", policy, "an exported .npz (a .pt checkpoint needs torch: make setup)") from None
+    return str(export_checkpoint_npz(policy, tmp / "policy.npz"))
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     import platform
 
@@ -124,9 +139,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     first = FIRST_EVAL_SEED if args.first_seed is None else _seed(args.first_seed)
     if first + args.seeds > 2**40:
         raise ConfigError("--first-seed", first, "< 2**40 - seeds (training seeds are >= 2**40)")
-    config = evaluation_config(load_config(args.config), args.controller, args.policy or "", args.beliefs)
-    out = _out_dir(args.out)
-    rows = evaluate(config, list(range(first, first + args.seeds)), jobs=args.jobs)
+    with tempfile.TemporaryDirectory() as tmp:
+        policy = _npz_policy(args.policy, Path(tmp)) if args.policy else ""
+        config = evaluation_config(load_config(args.config), args.controller, policy, args.beliefs)
+        out = _out_dir(args.out)
+        rows = evaluate(config, list(range(first, first + args.seeds)), jobs=args.jobs)
     agg = aggregate(rows)
     meta = {
         "controller": args.controller,
@@ -142,7 +159,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         print(f"  {key:<9} {agg[key + '_rate']:.4f}  95% CI [{agg[key + '_ci_low']:.4f}, {agg[key + '_ci_high']:.4f}]")
     print(
         f"  objective per vehicle {agg['objective_per_vehicle']:.1f} +- {agg['objective_per_vehicle_ci_half']:.1f}; "
-        f"SUMO collisions {int(agg['sumo_collisions'])}; max |lateral accel| {agg['max_abs_lateral_accel_mps2']:.1f}"
+        f"SUMO collisions {int(agg['sumo_collisions'])}; max |lateral accel| {agg['max_abs_lateral_accel_mps2']:.1f} "
+        f"m/s^2, max |lateral jerk| {agg['max_abs_lateral_jerk_mps3']:.1f} m/s^3"
     )
     print(f"wrote {out}/evaluation.csv, evaluation_episodes.csv")
     return 0
@@ -187,7 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.set_defaults(func=cmd_export)
 
     ev = sub.add_parser("evaluate", help="success/collision/road-edge rates of a merge controller on held-out seeds")
-    ev.add_argument("--policy", help="exported policy .npz (for --controller rl)")
+    ev.add_argument("--policy", help="exported policy .npz, or a training checkpoint.pt (for --controller rl)")
     ev.add_argument("--controller", default="rl", choices=("rl", "cacc-tp"), help="merge controller (default rl)")
     ev.add_argument("--config", help="scenario TOML (default: the paper's)")
     ev.add_argument("--seeds", type=int, default=200, help="number of seeds (default 200)")

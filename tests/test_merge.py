@@ -157,13 +157,19 @@ def test_steering_rate_limit_bounds_the_applied_steering_in_the_loop(default_net
         for r in result.trajectory_rows:
             if r[12] == "rl":
                 by_vehicle.setdefault(r[1], []).append(r[11])
-        return np.concatenate([np.abs(np.diff(s)) for s in by_vehicle.values() if len(s) > 1])
+        steps = np.concatenate([np.abs(np.diff(s)) for s in by_vehicle.values() if len(s) > 1])
+        return steps, result.max_abs_lateral_jerk_mps3
 
-    limited = steering_steps({"max_steer_rate_deg_per_s": limit_deg_per_s})
-    free = steering_steps({})
+    limited, limited_jerk = steering_steps({"max_steer_rate_deg_per_s": limit_deg_per_s})
+    free, free_jerk = steering_steps({})
     assert limited.size > 20 and free.size > 20
     assert limited.max() <= np.radians(limit_deg_per_s) * 0.1 + 1e-9
     assert free.max() > np.radians(limit_deg_per_s) * 0.1  # the policy alone steers faster
+    # d/dt (v^2 tan(delta) / L) = (2 v a tan(delta) + v^2 sec^2(delta) d(delta)/dt) / L: with the rate limit,
+    # v <= 25 m/s, |a| <= 3 m/s^2 and |delta| <= 15 degrees the summary's peak lateral jerk is bounded
+    d = np.radians(15.0)
+    bound = (2 * 25.0 * 3.0 * np.tan(d) + 25.0**2 / np.cos(d) ** 2 * np.radians(limit_deg_per_s)) / 4.5
+    assert 0.0 < limited_jerk <= bound and np.isfinite(free_jerk)
 
 
 def _write_constant_policy(path, accel_c=(10.0, 1.1), steer_c=(6.0, 5.0)):

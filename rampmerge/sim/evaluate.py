@@ -54,6 +54,7 @@ def evaluate_seed(config: ExperimentConfig, seed: int) -> dict[str, object]:
         "fuel_g": summary["fuel_g"],
         "co2_g": summary["co2_g"],
         "max_abs_lateral_accel_mps2": result.max_abs_lateral_accel_mps2,
+        "max_abs_lateral_jerk_mps3": result.max_abs_lateral_jerk_mps3,
     }
 
 
@@ -87,8 +88,9 @@ def aggregate(rows: list[dict[str, object]]) -> dict[str, float]:
     per_vehicle = np.array([r["objective_total"] / r["merging_vehicles"] for r in rows if r["merging_vehicles"]])
     out["objective_per_vehicle"] = float(per_vehicle.mean()) if per_vehicle.size else float("nan")
     out["objective_per_vehicle_ci_half"] = describe(per_vehicle.tolist())["ci95_half_width"]
-    lat = [r["max_abs_lateral_accel_mps2"] for r in rows if not math.isnan(r["max_abs_lateral_accel_mps2"])]
-    out["max_abs_lateral_accel_mps2"] = float(max(lat)) if lat else float("nan")
+    for key in ("max_abs_lateral_accel_mps2", "max_abs_lateral_jerk_mps3"):
+        peaks = [r[key] for r in rows if not math.isnan(r[key])]
+        out[key] = float(max(peaks)) if peaks else float("nan")
     out["fuel_g_per_episode"] = float(np.mean([r["fuel_g"] for r in rows]))
     out["co2_g_per_episode"] = float(np.mean([r["co2_g"] for r in rows]))
     return out

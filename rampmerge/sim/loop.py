@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from rampmerge.config import ExperimentConfig
+from rampmerge.control.bicycle import lateral_jerk_mps3
 from rampmerge.control.cacc import follow_request, free_flow_speed_mps
 from rampmerge.nets.build import net_for
 from rampmerge.nets.frame import NetFrame, load_frame
@@ -84,6 +85,8 @@ class EpisodeResult:
     """Per taken-over vehicle: "success", "collision", "road_edge" or "timeout" (empty for sumo-lc)."""
     max_abs_lateral_accel_mps2: float = float("nan")
     """Largest |v^2 tan(delta) / L| over taken-over vehicle-steps (a comfort metric; nan for sumo-lc)."""
+    max_abs_lateral_jerk_mps3: float = float("nan")
+    """Largest |d/dt of that lateral acceleration| (finite difference over one step) of a taken-over vehicle."""
 
 
 def resolve_net(config: ExperimentConfig) -> Path:
@@ -282,6 +285,10 @@ class Episode:
             peak = max(abs(a) for a in mv.lateral_accels)
             prev = self.result.max_abs_lateral_accel_mps2
             self.result.max_abs_lateral_accel_mps2 = peak if math.isnan(prev) else max(prev, peak)
+        if len(mv.lateral_accels) > 1:
+            jerk = float(np.abs(lateral_jerk_mps3(np.array(mv.lateral_accels), self.dt)).max())
+            prev = self.result.max_abs_lateral_jerk_mps3
+            self.result.max_abs_lateral_jerk_mps3 = jerk if math.isnan(prev) else max(prev, jerk)
 
     # -- steps 4-5 ------------------------------------------------------------------------------------------
     def _cacc_speed(self, vid: str, s: VehicleState, believed: BeliefSet, radar: dict) -> tuple:

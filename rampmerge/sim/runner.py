@@ -43,6 +43,7 @@ MERGE_COLUMNS = (
     "merge_road_edge_violations",
     "merge_timeouts",
     "max_abs_lateral_accel_mps2",
+    "max_abs_lateral_jerk_mps3",
 )
 
 
@@ -57,6 +58,7 @@ def merge_metrics(config: ExperimentConfig, result: EpisodeResult) -> dict[str, 
         "merge_road_edge_violations": outcomes.count("road_edge"),
         "merge_timeouts": outcomes.count("timeout"),
         "max_abs_lateral_accel_mps2": result.max_abs_lateral_accel_mps2,
+        "max_abs_lateral_jerk_mps3": result.max_abs_lateral_jerk_mps3,
     }
 
 

@@ -87,3 +87,20 @@ def test_linear_learning_rate_schedule_and_checkpoint_metadata(tmp_path):
 
     policy = NumpyPolicy.load(export_checkpoint_npz(tmp_path / ppo.CHECKPOINT_NAME, tmp_path / "p.npz"))
     assert policy.observation_gap_scale_m == 20.0
+
+
+def test_evaluate_accepts_a_checkpoint_and_matches_its_export(tmp_path):
+    """`rampmerge evaluate --policy checkpoint.pt` exports on the fly: the same episodes as the .npz."""
+    from rampmerge.cli import main
+    from rampmerge.rl.export import export_checkpoint_npz
+
+    torch.set_num_threads(1)
+    ppo.train(env_factory, smoke_cfg(1), tmp_path / "run")
+    ckpt = tmp_path / "run" / ppo.CHECKPOINT_NAME
+    npz = export_checkpoint_npz(ckpt, tmp_path / "p.npz")
+    common = ["--seeds", "1", "--config", str(tmp_path / "c.toml")]
+    (tmp_path / "c.toml").write_text("[sim]\nduration_s = 12.0\n")
+    assert main(["evaluate", "--policy", str(ckpt), "--out", str(tmp_path / "a"), *common]) == 0
+    assert main(["evaluate", "--policy", str(npz), "--out", str(tmp_path / "b"), *common]) == 0
+    episodes = [(tmp_path / d / "evaluation_episodes.csv").read_text() for d in ("a", "b")]
+    assert episodes[0] == episodes[1] and "1000000" in episodes[0]
