@@ -2,12 +2,13 @@
 
     python experiments/rl/fig_training.py --out results/fig-training [--quick] [--seeds 0,1,2]
 
-Full: ``rampmerge train --config experiments/rl/train_budget.toml --seed S`` for each seed (80 iterations of 4000
-transitions, 2 env workers; an estimated 20-40 minutes per seed on 2 CPU cores, from the shipped run).
+Full: ``rampmerge train --config experiments/rl/train_budget.toml --seed S`` for each seed (the ``make train``
+budget: 250 iterations of 4000 transitions, 2 env workers, about 30 minutes per seed on 2 CPU cores).
 Quick: the same command with ``experiments/rl/train_smoke.toml`` (2 iterations of 400 transitions, about 20 s per
 seed): it shows that the pipeline runs and what the curves look like at the start of training, **not** learning.
 Both also draw the shipped policy's own training log (``models/ppo_merge_progress.csv``: train_budget.toml,
-seed 0, stopped after 34 iterations) as a labelled reference line; it is not one of the band's seeds.
+seed 0) as a dashed reference line; it is not one of the band's seeds. Training is deterministic, so the full
+run's seed 0 retraces it exactly (copy ``runs/ppo_budget`` to ``--out/seed_0`` to reuse a ``make train`` run).
 Each seed trains into ``--out/seed_S`` and resumes from its checkpoint on a rerun (a finished seed is not
 retrained). Writes into ``--out``:
 - ``training_progress.csv``: the seeds' progress.csv rows (all columns of docs/rl.md) with ``seed`` and ``source``

@@ -4,9 +4,10 @@ Reads top to bottom: :class:`PPOConfig` -> :func:`collect` (rollout on a :class:
 -> :func:`~rampmerge.rl.advantage.flatten_valid` + GAE -> :meth:`PPOTrainer.update` (ClipPPOLoss over
 minibatches drawn without replacement from a replay buffer, Adam) -> :meth:`PPOTrainer.save`.
 
-Why no TorchRL collector: the environment exposes a variable set of agents as slots with a validity mask
-and lives in numpy (SUMO or the kinematic test bed); :func:`collect` is the collector for that protocol,
-and everything after it (GAE, loss, buffer, optimiser) is TorchRL's.
+The rollout comes from :func:`collect` (a plain loop over the slot protocol: the environment exposes a
+variable set of agents as slots with a validity mask and lives in numpy) or, with ``collector =
+"torchrl"``, from a TorchRL ``Collector`` (:mod:`rampmerge.rl.collector`), bit-identical and slower;
+everything after it (GAE, loss, buffer, optimiser) is TorchRL's.
 """
 
 from __future__ import annotations
@@ -69,6 +70,10 @@ class PPOConfig:
     reward_scale: float = 0.01
     """Deviation: rewards are multiplied by this for learning (returns of order -800 .. 150 would otherwise
     make the value loss dominate the clipped gradient); logged episode rewards stay unscaled."""
+    collector: str = "slots"
+    """Who runs the rollout: ``"slots"`` (:func:`collect`, our loop over the slot protocol) or ``"torchrl"``
+    (a TorchRL ``Collector`` over :class:`rampmerge.rl.collector.SlotEnv`). Both give the same rollout bit
+    for bit (tested), so the same training; the TorchRL path costs ~3 ms more per env step."""
     iterations: int = 100
     """Updates per training run."""
     seed: int = 0
@@ -87,6 +92,7 @@ class PPOConfig:
         require(self.entropy_coeff >= 0, "ppo.entropy_coeff", self.entropy_coeff, ">= 0")
         require(self.reward_scale > 0, "ppo.reward_scale", self.reward_scale, "> 0")
         require(self.iterations >= 0, "ppo.iterations", self.iterations, ">= 0")
+        require(self.collector in ("slots", "torchrl"), "ppo.collector", self.collector, "slots or torchrl")
 
 
 @dataclass
@@ -255,7 +261,12 @@ class PPOTrainer:
         start = time.perf_counter()
         for group in self.optim.param_groups:
             group["lr"] = self.learning_rate()
-        rollout = collect(self.actor, self.cursor, self.cfg.frames_per_batch)
+        if self.cfg.collector == "torchrl":
+            from rampmerge.rl.collector import collect_with_collector  # it imports this module
+
+            rollout = collect_with_collector(self.actor, self.cursor, self.cfg.frames_per_batch, self.cfg.network)
+        else:
+            rollout = collect(self.actor, self.cursor, self.cfg.frames_per_batch)
         arrays = dict(rollout.arrays, reward=rollout.arrays["reward"] * self.cfg.reward_scale)
         flat = compute_advantages(flatten_valid(arrays, rollout.valid), self.gae)
         metrics = self.update(flat)

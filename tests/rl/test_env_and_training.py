@@ -104,3 +104,28 @@ def test_evaluate_accepts_a_checkpoint_and_matches_its_export(tmp_path):
     assert main(["evaluate", "--policy", str(npz), "--out", str(tmp_path / "b"), *common]) == 0
     episodes = [(tmp_path / d / "evaluation_episodes.csv").read_text() for d in ("a", "b")]
     assert episodes[0] == episodes[1] and "1000000" in episodes[0]
+
+
+def test_same_seed_same_training(tmp_path):
+    """Two runs with one seed give the same log (but wall-clock columns) and the same weights."""
+    torch.set_num_threads(1)
+    runs = [ppo.train(env_factory, smoke_cfg(2), tmp_path / name) for name in ("a", "b")]
+    for key, value in runs[0].actor.state_dict().items():
+        assert torch.equal(value, runs[1].actor.state_dict()[key]), key
+    logs = [list(csv.DictReader((tmp_path / n / ppo.PROGRESS_NAME).open())) for n in ("a", "b")]
+    for row_a, row_b in zip(*logs, strict=True):
+        for key in row_a:
+            if key not in ("wall_s", "env_steps_per_s"):
+                assert row_a[key] == row_b[key], key
+
+
+def test_torchrl_collector_trains_exactly_like_the_slot_loop(tmp_path):
+    """ppo.collector = "torchrl" (a TorchRL Collector) gives the same rollouts, hence the same weights."""
+    torch.set_num_threads(1)
+    runs = [
+        ppo.train(env_factory, dataclasses.replace(smoke_cfg(2), collector=c), tmp_path / c)
+        for c in ("slots", "torchrl")
+    ]
+    for key, value in runs[0].actor.state_dict().items():
+        assert torch.equal(value, runs[1].actor.state_dict()[key]), key
+    assert runs[0].cursor.episode == runs[1].cursor.episode and runs[0].env_steps == runs[1].env_steps
