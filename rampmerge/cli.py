@@ -141,7 +141,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         raise ConfigError("--first-seed", first, "< 2**40 - seeds (training seeds are >= 2**40)")
     with tempfile.TemporaryDirectory() as tmp:
         policy = _npz_policy(args.policy, Path(tmp)) if args.policy else ""
-        config = evaluation_config(load_config(args.config), args.controller, policy, args.beliefs)
+        config = evaluation_config(load_config(args.config), args.controller, policy, args.beliefs, args.shield)
         out = _out_dir(args.out)
         rows = evaluate(config, list(range(first, first + args.seeds)), jobs=args.jobs)
     agg = aggregate(rows)
@@ -149,6 +149,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         "controller": args.controller,
         "policy": args.policy or "",
         "beliefs": config.beliefs.mode,
+        "shield": config.merge.shield,
         "first_seed": first,
         "python": platform.python_version(),
     }
@@ -162,6 +163,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         f"SUMO collisions {int(agg['sumo_collisions'])}; max |lateral accel| {agg['max_abs_lateral_accel_mps2']:.1f} "
         f"m/s^2, max |lateral jerk| {agg['max_abs_lateral_jerk_mps3']:.1f} m/s^3"
     )
+    if config.merge.shield != "none":
+        print(f"  shield ({config.merge.shield}) intervened for {int(agg['shielded_vehicles'])} of {n} vehicles")
     print(f"wrote {out}/evaluation.csv, evaluation_episodes.csv")
     return 0
 
@@ -212,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--first-seed", help="first seed (default 1000000; training seeds are >= 2**40)")
     ev.add_argument("--beliefs", choices=("perfect", "v2x-standard", "v2x-enhanced", "v2x-enhanced-resource",
                                           "v2x-random"), help="override beliefs.mode (e.g. v2x-enhanced)")  # fmt: skip
+    ev.add_argument("--shield", choices=("none", "predictive"), help="override merge.shield (rl only)")
     ev.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     ev.add_argument("--out", required=True, help="folder for evaluation.csv and evaluation_episodes.csv")
     ev.set_defaults(func=cmd_evaluate)

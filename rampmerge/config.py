@@ -335,6 +335,7 @@ class BeliefConfig:
 
 MergeController = Literal["sumo-lc", "cacc-tp", "rl"]
 OnViolation = Literal["continue", "remove"]
+ShieldName = Literal["none", "predictive"]
 RoadEdgeCheckName = Literal["footprint", "corners"]
 SteeringLawName = Literal["tan", "linear"]
 
@@ -358,6 +359,14 @@ class MergeConfig:
     relative paths are resolved from the working directory, then from the repository root."""
     lateral_only: bool = False
     """RL controls only the steering; the longitudinal command is SUMO's CACC follow speed (as for CACC-TP)."""
+    shield: ShieldName = "none"
+    """Safety shield on the RL policy's actions (not in the paper; :mod:`rampmerge.control.shield`): "none" or
+    "predictive" (an action predicted to collide within ``shield_horizon_s`` is replaced by CACC's
+    acceleration and lane-keeping steering)."""
+    shield_horizon_s: float = 1.0
+    """Prediction horizon of the predictive shield (s)."""
+    shield_heading_time_s: float = 0.5
+    """The shield's fallback steers the heading back to zero over this time (s)."""
     wheelbase_m: float = 4.5
     """Bicycle-model wheelbase L (m; paper: the vehicle length 4.5 m); must be <= vehicle.length_m."""
     steering_law: SteeringLawName = "tan"
@@ -398,6 +407,8 @@ class MergeConfig:
         )
         require(self.ramp_tail_m >= 0, "merge.ramp_tail_m", self.ramp_tail_m, ">= 0")
         require(self.collision_range_m > 0, "merge.collision_range_m", self.collision_range_m, "> 0")
+        require(self.shield_horizon_s > 0, "merge.shield_horizon_s", self.shield_horizon_s, "> 0")
+        require(self.shield_heading_time_s > 0, "merge.shield_heading_time_s", self.shield_heading_time_s, "> 0")
         require(self.controller != "rl" or self.policy != "", "merge.policy", self.policy, "a .npz path for rl")
         require(self.near_distance_m > 0, "merge.near_distance_m", self.near_distance_m, "> 0")
         require(

@@ -22,8 +22,12 @@ from rampmerge.config import ExperimentConfig
 FIRST_EVAL_SEED = 1_000_000
 
 
-def evaluation_config(config: ExperimentConfig, controller: str, policy: str, beliefs: str | None) -> ExperimentConfig:
+def evaluation_config(
+    config: ExperimentConfig, controller: str, policy: str, beliefs: str | None, shield: str | None = None
+) -> ExperimentConfig:
     merge = dataclasses.replace(config.merge, controller=controller, policy=policy, on_violation="continue")
+    if shield is not None:
+        merge = dataclasses.replace(merge, shield=shield)
     cfg = dataclasses.replace(config, merge=merge)
     if beliefs is not None:
         cfg = dataclasses.replace(cfg, beliefs=dataclasses.replace(cfg.beliefs, mode=beliefs))
@@ -55,6 +59,8 @@ def evaluate_seed(config: ExperimentConfig, seed: int) -> dict[str, object]:
         "co2_g": summary["co2_g"],
         "max_abs_lateral_accel_mps2": result.max_abs_lateral_accel_mps2,
         "max_abs_lateral_jerk_mps3": result.max_abs_lateral_jerk_mps3,
+        "shielded_vehicles": sum(n > 0 for n in result.merge_shielded_steps.values()),
+        "shielded_steps": sum(result.merge_shielded_steps.values()),
     }
 
 
@@ -85,6 +91,7 @@ def aggregate(rows: list[dict[str, object]]) -> dict[str, float]:
         out[f"{key}_rate"] = k / n if n else float("nan")
         out[f"{key}_ci_low"], out[f"{key}_ci_high"] = lo, hi
     out["sumo_collisions"] = float(sum(r["sumo_collisions"] for r in rows))
+    out["shielded_vehicles"] = float(sum(r["shielded_vehicles"] for r in rows))
     per_vehicle = np.array([r["objective_total"] / r["merging_vehicles"] for r in rows if r["merging_vehicles"]])
     out["objective_per_vehicle"] = float(per_vehicle.mean()) if per_vehicle.size else float("nan")
     out["objective_per_vehicle_ci_half"] = describe(per_vehicle.tolist())["ci95_half_width"]

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rampmerge.config import ExperimentConfig, MergeConfig
-from rampmerge.control import bicycle, collision, mdp, two_point
+from rampmerge.control import bicycle, collision, mdp, shield, two_point
 from rampmerge.control.policy_numpy import NumpyPolicy
 from rampmerge.control.reward import Neighbour
 from rampmerge.errors import ConfigError
@@ -103,6 +103,8 @@ class MergeVehicle:
     lateral_accels: list[float] = field(default_factory=list)
     violation: str = ""
     """First Hard-C violation ("collision" or "road_edge"), "" while none."""
+    shielded_steps: int = 0
+    """Steps in which the safety shield replaced the policy's action."""
 
     @property
     def x_m(self) -> float:
@@ -125,6 +127,9 @@ class MergeTakeover:
         self.merge: MergeConfig = config.merge
         self.bicycle = bicycle_config(config)
         self.two_point = two_point_config(config)
+        self.shield = shield.ShieldConfig(
+            horizon_s=self.merge.shield_horizon_s, heading_time_s=self.merge.shield_heading_time_s
+        )
         self.road = collision.RoadArea.from_geometry(config.geometry, self.merge.ramp_tail_m)
         self.length_m = config.vehicle.length_m
         self.width_m = config.vehicle.width_m
@@ -258,6 +263,12 @@ class MergeTakeover:
             accel, steer_cmd = action
             if self.merge.lateral_only:
                 accel = cacc_accel
+            if self.merge.shield == "predictive" and shield.predicted_conflict(
+                st, accel, steer_cmd, self.others_of(mv, believed), self.bicycle, self.shield
+            ):
+                fallback_accel = accel if cacc_accel is None else cacc_accel
+                accel, steer_cmd = fallback_accel, shield.hold_lane_steer_rad(st, self.bicycle, self.shield)
+                mv.shielded_steps += 1
         mv.prev_heading_rad = float(st.heading_rad[0])
         new = bicycle.step(st, accel, steer_cmd, self.bicycle)
         mv.last_accel_mps2 = float(np.clip(accel, self.bicycle.min_accel_mps2, self.bicycle.max_accel_mps2))

@@ -44,6 +44,8 @@ MERGE_COLUMNS = (
     "merge_timeouts",
     "max_abs_lateral_accel_mps2",
     "max_abs_lateral_jerk_mps3",
+    "merge_shielded_vehicles",
+    "merge_shielded_steps",
 )
 
 
@@ -59,6 +61,8 @@ def merge_metrics(config: ExperimentConfig, result: EpisodeResult) -> dict[str, 
         "merge_timeouts": outcomes.count("timeout"),
         "max_abs_lateral_accel_mps2": result.max_abs_lateral_accel_mps2,
         "max_abs_lateral_jerk_mps3": result.max_abs_lateral_jerk_mps3,
+        "merge_shielded_vehicles": sum(n > 0 for n in result.merge_shielded_steps.values()),
+        "merge_shielded_steps": sum(result.merge_shielded_steps.values()),
     }
 
 

@@ -1,0 +1,74 @@
+"""Predictive shield: hand-made conflicts, the fallback steering, and the loop case it exists for."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from rampmerge.control import bicycle
+from rampmerge.control.mdp import Kinematics
+from rampmerge.control.shield import ShieldConfig, hold_lane_steer_rad, predicted_conflict
+
+BIKE = bicycle.BicycleConfig()
+CFG = ShieldConfig(horizon_s=1.0)
+
+
+def ego(y=-3.75, v=20.0, phi=0.0):
+    return bicycle.BicycleState.of(-100.0, y, v, phi, 0.0)
+
+
+def test_steering_into_a_vehicle_level_in_the_next_lane_is_a_conflict():
+    beside = Kinematics.of([-99.0], [0.0], [20.0], [0.0])  # main-lane vehicle 1 m ahead, same speed
+    # 10 degrees held for 1 s at 20 m/s: heading reaches ~0.8 rad, the lateral shift > 3.75 - 1.8 m
+    assert predicted_conflict(ego(), 0.0, math.radians(10.0), beside, BIKE, CFG)
+    assert not predicted_conflict(ego(), 0.0, 0.0, beside, BIKE, CFG)  # keeping the lane is safe
+    far_ahead = Kinematics.of([-60.0], [0.0], [20.0], [0.0])  # 40 m ahead at the same speed: never reached
+    assert not predicted_conflict(ego(), 0.0, math.radians(10.0), far_ahead, BIKE, CFG)
+
+
+def test_constant_velocity_prediction_of_a_slower_leader():
+    # same lane, 10 m ahead (rear axles), 15 m/s slower: the 5.5 m of free gap closes in ~0.37 s
+    slow = Kinematics.of([-90.0], [-3.75], [5.0], [0.0])
+    assert predicted_conflict(ego(), 0.0, 0.0, slow, BIKE, CFG)
+    assert not predicted_conflict(ego(), 0.0, 0.0, slow, BIKE, ShieldConfig(horizon_s=0.3))
+    assert not predicted_conflict(ego(), 0.0, 0.0, Kinematics.of([], [], [], []), BIKE, CFG)
+
+
+def test_hold_lane_steer_cancels_the_heading_over_the_heading_time():
+    phi, v = 0.05, 20.0
+    steer = hold_lane_steer_rad(ego(phi=phi, v=v), BIKE, ShieldConfig(heading_time_s=0.5))
+    assert steer == pytest.approx(math.atan(-phi * 4.5 / (v * 0.5)))
+    assert v * math.tan(steer) / 4.5 * 0.5 == pytest.approx(-phi)  # yaw rate x time = -Phi
+    assert hold_lane_steer_rad(ego(phi=-1.0, v=v), BIKE, CFG) == pytest.approx(math.radians(15.0))  # clipped
+
+
+@pytest.mark.parametrize("shield", ["none", "predictive"])
+def test_shield_prevents_the_side_by_side_collision_in_the_loop(default_net, default_frame, tmp_path, shield):
+    """The ramp vehicle reaches P level with a main-road vehicle at the same speed, and the policy steers left
+    from the start: without the shield it hits that vehicle's side; with it, it keeps its lane until clear."""
+    from test_merge import _write_constant_policy
+
+    from rampmerge.config import config_from_dict
+    from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
+    from rampmerge.seeding import split_seed
+    from rampmerge.sim.loop import run_episode
+    from rampmerge.traffic import VehicleSpec
+
+    _write_constant_policy(tmp_path / "p.npz", accel_c=(1.1, 1.1))  # a = 0, delta = 1.36 degrees left, held
+    specs = [
+        VehicleSpec("ramp.0", "ramp", 0.0, default_frame.first_lane_length_m(RAMP) - 5.0, 20.0),
+        VehicleSpec("main.0", "main", 0.0, default_frame.first_lane_length_m(MAIN_ADJUST) - 5.0, 20.0),
+    ]
+    config = config_from_dict({"merge": {"controller": "rl", "policy": str(tmp_path / "p.npz"), "shield": shield},
+                               "sim": {"duration_s": 6.0}})  # fmt: skip
+    result = run_episode(config, split_seed(0), default_net, specs=specs)
+    violations = [(e[2], e[4]) for e in result.events if e[1] == "hard_violation"]
+    if shield == "none":
+        assert violations == [("ramp.0", "collision")] and len(result.collisions) == 1  # SUMO saw it too
+        assert result.merge_shielded_steps == {"ramp.0": 0}
+    else:
+        # no collision; the constant left steer later takes it over the main lane's far edge (a road-edge
+        # violation the shield does not guard against)
+        assert violations == [("ramp.0", "road_edge")] and result.collisions == []
+        assert result.merge_shielded_steps["ramp.0"] > 0
