@@ -7,7 +7,7 @@ SEED   ?= 1
 QUICK  ?=
 SWEEP_FLAGS ?=
 
-.PHONY: setup demo test lint format nets bench fig-aor fig-peor fig-coupled fig-trajectories fig-angles fig-objective fig-training experiments demo-sweep train train-smoke evaluate evaluate-v2x evaluate-cacc-tp clean
+.PHONY: setup demo test lint format nets bench fig-aor fig-peor fig-coupled fig-trajectories fig-angles fig-objective fig-training experiments demo-sweep train train-smoke evaluate evaluate-v2x evaluate-shield evaluate-cacc-tp clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -61,7 +61,7 @@ fig-objective: $(STAMP)  ## objective + shares, fuel/CO2, success/collision vs v
 fig-training: $(STAMP)  ## reward and success per PPO iteration, 3 training seeds -> results/fig-training/
 	$(BIN)/python experiments/rl/fig_training.py --out results/fig-training$(if $(QUICK),-quick) $(if $(QUICK),--quick)
 
-# Every paper experiment. The full fig-training trains 3 seeds (1-2 h); QUICK=1 runs everything reduced with the
+# Every paper experiment. The full fig-training trains 3 seeds (~1.5 h); QUICK=1 runs everything reduced with the
 # shipped policy in a few minutes (CI runs it).
 experiments: demo-sweep fig-aor fig-coupled fig-trajectories fig-angles fig-objective fig-training  ## every paper experiment
 
@@ -80,6 +80,9 @@ evaluate: $(STAMP)  ## shipped policy on held-out seeds, ground truth -> results
 
 evaluate-v2x: $(STAMP)  ## the same with enhanced-V2X beliefs -> results/eval_rl_v2x/
 	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --beliefs v2x-enhanced --out results/eval_rl_v2x
+
+evaluate-shield: $(STAMP)  ## shipped policy behind the predictive safety shield, ground truth -> results/eval_rl_shield/
+	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --shield predictive --out results/eval_rl_shield
 
 evaluate-cacc-tp: $(STAMP)  ## the CACC-TP baseline on the same seeds -> results/eval_cacc_tp/
 	$(BIN)/rampmerge evaluate --controller cacc-tp --seeds $(EVAL_SEEDS) --jobs 2 --out results/eval_cacc_tp
