@@ -46,7 +46,7 @@ class SumoEnvConfig:
     """A vehicle still under RL control after this long is truncated and removed (s)."""
     end_when_merged: bool = True
     """End the episode once every ramp vehicle has finished (saves simulating main-road traffic alone)."""
-    observation_gap_scale_m: float = 100.0
+    observation_gap_scale_m: float = mdp.ObservationConfig.gap_scale_m
     """dx divisor of the observation (m); exported with the policy so the loop normalises the same way."""
     reward: reward.RewardConfig = field(default_factory=reward.RewardConfig)
 

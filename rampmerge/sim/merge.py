@@ -221,9 +221,14 @@ class MergeTakeover:
         self, mv: MergeVehicle, believed: BeliefSet
     ) -> tuple[NDArray[np.float64], Neighbour | None, Neighbour | None]:
         """Normalised observation (9,) and the believed leader / follower (for the reward)."""
+        return self.observation_among(mv, self.others_of(mv, believed))
+
+    def observation_among(
+        self, mv: MergeVehicle, others: mdp.Kinematics
+    ) -> tuple[NDArray[np.float64], Neighbour | None, Neighbour | None]:
+        """:meth:`observe` with the other vehicles' rear-axle kinematics already built."""
         st = mv.state
         ego = mdp.Kinematics.of(st.x_m, st.y_m, st.speed_mps, st.heading_rad)
-        others = self.others_of(mv, believed)
         obs, nb = mdp.build_observation(ego, others, self.observation)
 
         def neighbour(j: int) -> Neighbour | None:
@@ -257,15 +262,15 @@ class MergeTakeover:
             accel = cacc_accel
             steer_cmd = float(steer[0])
         else:
+            shielded = self.merge.shield == "predictive"
+            others = self.others_of(mv, believed) if action is None or shielded else None
             if action is None:
-                obs, _, _ = self.observe(mv, believed)
+                obs, _, _ = self.observation_among(mv, others)
                 action = tuple(float(u) for u in self.policy.act(obs))
             accel, steer_cmd = action
             if self.merge.lateral_only:
                 accel = cacc_accel
-            if self.merge.shield == "predictive" and shield.predicted_conflict(
-                st, accel, steer_cmd, self.others_of(mv, believed), self.bicycle, self.shield
-            ):
+            if shielded and shield.predicted_conflict(st, accel, steer_cmd, others, self.bicycle, self.shield):
                 fallback_accel = accel if cacc_accel is None else cacc_accel
                 accel, steer_cmd = fallback_accel, shield.hold_lane_steer_rad(st, self.bicycle, self.shield)
                 mv.shielded_steps += 1
