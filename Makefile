@@ -79,7 +79,7 @@ evaluate: $(STAMP)  ## shipped policy on held-out seeds, ground truth -> results
 	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --out results/eval_rl
 
 evaluate-v2x: $(STAMP)  ## the same with enhanced-V2X beliefs -> results/eval_rl_v2x/
-	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --beliefs v2x-enhanced --out results/eval_rl_v2x
+	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --beliefs v2x --scheme enhanced --out results/eval_rl_v2x
 
 evaluate-shield: $(STAMP)  ## shipped policy behind the predictive safety shield, ground truth -> results/eval_rl_shield/
 	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --shield predictive --out results/eval_rl_shield

@@ -13,9 +13,14 @@ import logging
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rampmerge import __version__
 from rampmerge.errors import ConfigError, RampmergeError
+from rampmerge.v2x.config import SCHEMES
+
+if TYPE_CHECKING:
+    from rampmerge.config import ExperimentConfig
 
 log = logging.getLogger("rampmerge")
 
@@ -126,6 +131,12 @@ def _npz_policy(policy: str, tmp: Path) -> str:
     return str(export_checkpoint_npz(policy, tmp / "policy.npz"))
 
 
+def with_scheme(config: ExperimentConfig, scheme: str) -> ExperimentConfig:
+    """``config`` with ``v2x.mac.scheme = scheme`` (the one place a MAC scheme is chosen: the V2X config)."""
+    mac = dataclasses.replace(config.v2x.mac, scheme=scheme)
+    return dataclasses.replace(config, v2x=dataclasses.replace(config.v2x, mac=mac))
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     import platform
 
@@ -142,6 +153,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         policy = _npz_policy(args.policy, Path(tmp)) if args.policy else ""
         config = evaluation_config(load_config(args.config), args.controller, policy, args.beliefs, args.shield)
+        if args.scheme is not None:
+            config = with_scheme(config, args.scheme)
         out = _out_dir(args.out)
         rows = evaluate(config, list(range(first, first + args.seeds)), jobs=args.jobs)
     agg = aggregate(rows)
@@ -149,13 +162,15 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         "controller": args.controller,
         "policy": args.policy or "",
         "beliefs": config.beliefs.mode,
+        "v2x_scheme": config.v2x.mac.scheme,
         "shield": config.merge.shield,
         "first_seed": first,
         "python": platform.python_version(),
     }
     write_evaluation(out, rows, agg, meta)
     n = int(agg["merging_vehicles"])
-    print(f"{args.controller} on {args.seeds} seeds ({n} merging vehicles, beliefs {config.beliefs.mode}):")
+    beliefs = config.beliefs.mode + (f" ({config.v2x.mac.scheme})" if config.beliefs.mode == "v2x" else "")
+    print(f"{args.controller} on {args.seeds} seeds ({n} merging vehicles, beliefs {beliefs}):")
     for key in ("success", "collision", "road_edge", "timeout"):
         print(f"  {key:<9} {agg[key + '_rate']:.4f}  95% CI [{agg[key + '_ci_low']:.4f}, {agg[key + '_ci_high']:.4f}]")
     print(
@@ -213,8 +228,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--config", help="scenario TOML (default: the paper's)")
     ev.add_argument("--seeds", type=int, default=200, help="number of seeds (default 200)")
     ev.add_argument("--first-seed", help="first seed (default 1000000; training seeds are >= 2**40)")
-    ev.add_argument("--beliefs", choices=("perfect", "v2x-standard", "v2x-enhanced", "v2x-enhanced-resource",
-                                          "v2x-random"), help="override beliefs.mode (e.g. v2x-enhanced)")  # fmt: skip
+    ev.add_argument("--beliefs", help="override beliefs.mode: the belief provider (perfect, v2x, ...)")
+    ev.add_argument("--scheme", choices=SCHEMES, help="override v2x.mac.scheme (with --beliefs v2x)")
     ev.add_argument("--shield", choices=("none", "predictive"), help="override merge.shield (rl only)")
     ev.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     ev.add_argument("--out", required=True, help="folder for evaluation.csv and evaluation_episodes.csv")

@@ -12,10 +12,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from rampmerge.beliefs.provider import is_provider, provider_names
 from rampmerge.config_io import from_mapping, load_toml, require, to_mapping
+from rampmerge.control.merge_config import MergeConfig
 from rampmerge.errors import ConfigError
 from rampmerge.nets.geometry import RampGeometry
-from rampmerge.v2x.config import SidelinkConfig
+from rampmerge.v2x.config import SCHEMES, SidelinkConfig
+
+__all__ = ["ExperimentConfig", "MergeConfig", "config_from_dict", "load_config"]
 
 CaccGainReading = Literal["sumo-defaults", "paper-literal"]
 
@@ -244,16 +248,20 @@ class SimConfig:
         return SPEED_MODE_SAFETY_NET if self.safety_net else SPEED_MODE_BELIEF_ONLY
 
 
-BeliefMode = Literal["perfect", "v2x-standard", "v2x-enhanced", "v2x-enhanced-resource", "v2x-random"]
 Correction = Literal["dead-reckoning", "none"]
 
-#: MAC scheme of each V2X belief mode.
-BELIEF_MODE_SCHEMES: dict[str, str] = {
-    "v2x-standard": "standard",
-    "v2x-enhanced": "enhanced",
-    "v2x-enhanced-resource": "enhanced-resource",
-    "v2x-random": "random",
-}
+
+def check_belief_mode(mode: str) -> None:
+    """``beliefs.mode`` names a provider; the values that once also named a MAC scheme say where it went."""
+    if mode.startswith("v2x-") and mode[len("v2x-") :] in SCHEMES:
+        raise ConfigError(
+            "beliefs.mode",
+            mode,
+            f'a provider name; the MAC scheme moved to its own key: beliefs.mode = "v2x" and '
+            f'v2x.mac.scheme = "{mode[len("v2x-") :]}"',
+        )
+    if not is_provider(mode):
+        raise ConfigError("beliefs.mode", mode, "one of " + ", ".join(provider_names()) + ", or 'module:function'")
 
 
 @dataclass(frozen=True)
@@ -283,10 +291,9 @@ class SensorConfig:
 class BeliefConfig:
     """What vehicles know about each other (the belief provider of the loop)."""
 
-    mode: BeliefMode = "perfect"
-    """"perfect" (ground truth, age 0) or V2X over C-V2X Mode 4 with the MAC scheme in the name: "v2x-standard"
-    (SB-SPS), "v2x-enhanced" (ESB-SPS, subframe reading), "v2x-enhanced-resource" (ESB-SPS as printed),
-    "v2x-random" (no sensing)."""
+    mode: str = "perfect"
+    """The belief provider (:mod:`rampmerge.beliefs.provider`): "perfect" (ground truth, age 0), "v2x" (what
+    C-V2X Mode 4 delivered, with the MAC scheme of ``v2x.mac.scheme``), a registered name, or "module:function"."""
     correction: Correction = "dead-reckoning"
     """Position correction of a received packet at the control instant: "dead-reckoning" (the paper: AoI x speed
     along the reported heading) or "none"."""
@@ -314,6 +321,7 @@ class BeliefConfig:
     sensor: SensorConfig = field(default_factory=SensorConfig)
 
     def __post_init__(self) -> None:
+        check_belief_mode(self.mode)
         require(1 <= self.control_period_ms <= 1000, "beliefs.control_period_ms", self.control_period_ms, "1 .. 1000")
         require(0 <= self.warmup_s <= 60, "beliefs.warmup_s", self.warmup_s, "0 .. 60")
         require(0 <= self.interferers <= 500, "beliefs.interferers", self.interferers, "0 .. 500")
@@ -328,102 +336,6 @@ class BeliefConfig:
             values = getattr(self, name)
             require(len(values) > 0 and all(v > 0 for v in values), f"beliefs.{name}", values, "positive numbers")
 
-    @property
-    def uses_v2x(self) -> bool:
-        return self.mode != "perfect"
-
-
-MergeController = Literal["sumo-lc", "cacc-tp", "rl"]
-OnViolation = Literal["continue", "remove"]
-ShieldName = Literal["none", "predictive"]
-RoadEdgeCheckName = Literal["footprint", "corners"]
-SteeringLawName = Literal["tan", "linear"]
-
-
-@dataclass(frozen=True)
-class MergeConfig:
-    """Who drives a merging vehicle between P and O (docs/rl.md, "Merge takeover in the loop").
-
-    With ``controller = "sumo-lc"`` (the default) nothing changes: SUMO's SL2015 lane-change model merges
-    and CACC drives longitudinally. Otherwise a ramp vehicle is taken over at P, the first step it is on the
-    acceleration lane proper (netconvert's junction at P ends at front-bumper x = -173.3 m), and handed back
-    to CACC at O, the first step its rear axle has x >= 0. In between its lane changing is off, the kinematic
-    bicycle model integrates (a, delta) and the pose goes to SUMO with ``moveToXY(keepRoute=2)``.
-    """
-
-    controller: MergeController = "sumo-lc"
-    """"sumo-lc" (SUMO's lane changing, no takeover), "cacc-tp" (CACC + two-point steering baseline) or "rl"
-    (the exported PPO policy ``policy``)."""
-    policy: str = ""
-    """Path of the exported actor (``.npz``, :mod:`rampmerge.control.policy_numpy`) for ``controller = "rl"``;
-    relative paths are resolved from the working directory, then from the repository root."""
-    lateral_only: bool = False
-    """RL controls only the steering; the longitudinal command is SUMO's CACC follow speed (as for CACC-TP)."""
-    shield: ShieldName = "none"
-    """Safety shield on the RL policy's actions (not in the paper; :mod:`rampmerge.control.shield`): "none" or
-    "predictive" (an action predicted to collide within ``shield_horizon_s`` is replaced by CACC's
-    acceleration and lane-keeping steering)."""
-    shield_horizon_s: float = 1.0
-    """Prediction horizon of the predictive shield (s)."""
-    shield_heading_time_s: float = 0.5
-    """The shield's fallback steers the heading back to zero over this time (s)."""
-    wheelbase_m: float = 4.5
-    """Bicycle-model wheelbase L (m; paper: the vehicle length 4.5 m); must be <= vehicle.length_m."""
-    steering_law: SteeringLawName = "tan"
-    """Heading update: "tan" (v tan(delta) / L) or "linear" (v delta / L, as printed)."""
-    max_steer_deg: float = 15.0
-    """|delta| limit (degrees; paper: 15)."""
-    max_steer_rate_deg_per_s: float = 0.0
-    """Steering-rate limit |d delta / dt| (deg/s); 0 (the paper) applies the commanded angle at once."""
-    road_edge_check: RoadEdgeCheckName = "footprint"
-    """Road-edge test: "footprint" (SAT of the body against the off-road area) or "corners" (any corner off)."""
-    ramp_tail_m: float = 5.0
-    """The acceleration lane counts as drivable this far before P (m): the taken-over vehicle's rear is there."""
-    on_violation: OnViolation = "continue"
-    """After a Hard-C violation (SAT collision or road edge): "continue" records a ``hard_violation`` event and
-    keeps the controller driving (evaluation runs), "remove" takes the vehicle out of SUMO (RL training:
-    failure termination)."""
-    collision_range_m: float = 15.0
-    """Vehicles whose reference points lie within this distance (m) are tested by SAT each step."""
-    near_distance_m: float = 5.0
-    """CACC-TP: near-point look-ahead from the front axle (m)."""
-    far_distance_m: float = 20.0
-    """CACC-TP: far-point look-ahead from the front axle (m)."""
-    k_far: float = 1.0
-    """CACC-TP: gain on the far-point angle rate (road-wheel rad per rad)."""
-    k_near: float = 0.6
-    """CACC-TP: gain on the near-point angle rate."""
-    k_integral: float = 0.5
-    """CACC-TP: gain on the near-point angle (1/s)."""
-    lane_change_length_m: float = 60.0
-    """CACC-TP: the target line blends from the acceleration-lane centre into the main lane over this length
-    after P (m; half cosine)."""
-
-    def __post_init__(self) -> None:
-        require(self.wheelbase_m > 0, "merge.wheelbase_m", self.wheelbase_m, "> 0")
-        require(0 < self.max_steer_deg < 60, "merge.max_steer_deg", self.max_steer_deg, "0 < deg < 60")
-        require(
-            self.max_steer_rate_deg_per_s >= 0, "merge.max_steer_rate_deg_per_s", self.max_steer_rate_deg_per_s, ">= 0"
-        )
-        require(self.ramp_tail_m >= 0, "merge.ramp_tail_m", self.ramp_tail_m, ">= 0")
-        require(self.collision_range_m > 0, "merge.collision_range_m", self.collision_range_m, "> 0")
-        require(self.shield_horizon_s > 0, "merge.shield_horizon_s", self.shield_horizon_s, "> 0")
-        require(self.shield_heading_time_s > 0, "merge.shield_heading_time_s", self.shield_heading_time_s, "> 0")
-        require(self.controller != "rl" or self.policy != "", "merge.policy", self.policy, "a .npz path for rl")
-        require(self.near_distance_m > 0, "merge.near_distance_m", self.near_distance_m, "> 0")
-        require(
-            self.far_distance_m > self.near_distance_m,
-            "merge.far_distance_m",
-            self.far_distance_m,
-            f"> merge.near_distance_m ({self.near_distance_m})",
-        )
-        for name in ("k_far", "k_near", "k_integral", "lane_change_length_m"):
-            require(getattr(self, name) >= 0, f"merge.{name}", getattr(self, name), ">= 0")
-
-    @property
-    def takes_over(self) -> bool:
-        return self.controller != "sumo-lc"
-
 
 @dataclass(frozen=True)
 class ExperimentConfig:
@@ -435,8 +347,7 @@ class ExperimentConfig:
     sim: SimConfig = field(default_factory=SimConfig)
     beliefs: BeliefConfig = field(default_factory=BeliefConfig)
     v2x: SidelinkConfig = field(default_factory=SidelinkConfig)
-    """The C-V2X Mode 4 layer (docs/v2x.md); used when ``beliefs.mode`` is a V2X mode, which also sets the MAC
-    scheme (``v2x.mac.scheme`` must then be left at its default or agree)."""
+    """The C-V2X Mode 4 layer (docs/v2x.md), MAC scheme included; used when ``beliefs.mode = "v2x"``."""
     merge: MergeConfig = field(default_factory=MergeConfig)
     """Who drives merging vehicles from P to O (SUMO's lane changing, CACC-TP or the RL policy)."""
     net_file: str | None = None
@@ -449,11 +360,6 @@ class ExperimentConfig:
             self.vehicle.desired_speed_mps,
             f"<= geometry.speed_limit_mps ({self.geometry.speed_limit_mps})",
         )
-        scheme = BELIEF_MODE_SCHEMES.get(self.beliefs.mode)
-        if scheme is not None and self.v2x.mac.scheme not in ("standard", scheme):
-            raise ConfigError(
-                "v2x.mac.scheme", self.v2x.mac.scheme, f"{scheme!r} (set by beliefs.mode = {self.beliefs.mode!r})"
-            )
         require(
             self.merge.wheelbase_m <= self.vehicle.length_m,
             "merge.wheelbase_m",
@@ -462,13 +368,6 @@ class ExperimentConfig:
         )
         if self.net_file is not None and not Path(self.net_file).is_file():
             raise ConfigError("net_file", self.net_file, "an existing .net.xml file")
-
-    def sidelink(self) -> SidelinkConfig:
-        """The sidelink config with the MAC scheme of the belief mode."""
-        import dataclasses
-
-        scheme = BELIEF_MODE_SCHEMES.get(self.beliefs.mode, self.v2x.mac.scheme)
-        return dataclasses.replace(self.v2x, mac=dataclasses.replace(self.v2x.mac, scheme=scheme))
 
     def to_dict(self) -> dict[str, Any]:
         return to_mapping(self)

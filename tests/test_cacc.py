@@ -5,8 +5,8 @@ from __future__ import annotations
 from hypothesis import given
 from hypothesis import strategies as st
 
+from rampmerge.beliefs.state import Belief, BeliefSet
 from rampmerge.control.cacc import follow_request, free_flow_speed_mps
-from rampmerge.sim.beliefs import Belief, BeliefSet
 
 
 def belief(vid: str, projected: float, speed: float = 15.0, road: str = "MAIN") -> Belief:

@@ -20,7 +20,7 @@ def coupled(traffic=None, sim=None, **beliefs):
         {
             "traffic": traffic if traffic is not None else {"merge_road": False},
             "sim": {"duration_s": 20.0, "safety_net": False, **(sim or {})},
-            "beliefs": {"mode": "v2x-standard", **beliefs},
+            "beliefs": {"mode": "v2x", **beliefs},
         }
     )
 
@@ -101,7 +101,9 @@ def test_sensor_fallback_avoids_the_collision(default_net):
 
 def test_metrics_reported_and_coupled_runs_are_byte_identical(tmp_path):
     cfg = tmp_path / "c.toml"
-    cfg.write_text('[sim]\nduration_s = 4.0\n[beliefs]\nmode = "v2x-enhanced"\ninterferers = 10\n')
+    cfg.write_text(
+        '[sim]\nduration_s = 4.0\n[beliefs]\nmode = "v2x"\ninterferers = 10\n[v2x.mac]\nscheme = "enhanced"\n'
+    )
     outs = []
     for name in ("a", "b"):
         assert main(["run", "--config", str(cfg), "--seed", "9", "--out", str(tmp_path / name), "--log-beliefs"]) == 0

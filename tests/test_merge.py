@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from rampmerge.config import config_from_dict
+from rampmerge.control.takeover import MergeTakeover
 from rampmerge.errors import ConfigError
 from rampmerge.seeding import split_seed
 from rampmerge.sim.loop import Episode, run_episode
-from rampmerge.sim.merge import MergeTakeover
 
 CACC_TP = {"merge": {"controller": "cacc-tp"}}
 

@@ -6,10 +6,10 @@ import dataclasses
 
 import pytest
 
+from rampmerge.beliefs.perfect import PerfectBeliefs, ShiftedBeliefs
 from rampmerge.config import ExperimentConfig, SimConfig, TrafficConfig
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
 from rampmerge.seeding import split_seed
-from rampmerge.sim.beliefs import PerfectBeliefs, ShiftedBeliefs
 from rampmerge.sim.loop import draw_traffic, run_episode
 from rampmerge.sim.session import SumoSession
 from rampmerge.traffic import VehicleSpec

@@ -19,6 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from rampmerge.cli import with_scheme
 from rampmerge.config import BeliefConfig, ExperimentConfig, SimConfig
 from rampmerge.nets.frame import load_frame
 from rampmerge.seeding import split_seed
@@ -111,7 +112,7 @@ def main() -> int:
         {"what": "loop, perfect beliefs", "episodes": episodes, "median_wall_s": o, "ratio_to_bare_sumo": o / b},
     ]
     if args.coupled:
-        coupled = dataclasses.replace(config, beliefs=BeliefConfig(mode="v2x-enhanced", interferers=40))
+        coupled = with_scheme(dataclasses.replace(config, beliefs=BeliefConfig(mode="v2x", interferers=40)), "enhanced")
         timings = [time_loop(coupled, seeds, net) for _ in range(repeats)]
         c = statistics.median(timings)
         simulated = episodes * config.sim.duration_s

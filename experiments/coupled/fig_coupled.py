@@ -3,8 +3,8 @@
     python experiments/coupled/fig_coupled.py results/fig-coupled
 
 Reads ``runs.csv`` of ``experiments/fig_coupled.toml`` (or its quick variant) and writes, into the same folder:
-- ``coupled_table.csv``: per cell (beliefs mode, interferers, correction, safety net) and metric: n, mean,
-  95% t-CI (``ci95_low``, ``ci95_high``);
+- ``coupled_table.csv``: per cell (beliefs: perfect or the V2X MAC scheme; interferers, correction, safety net)
+  and metric: n, mean, 95% t-CI (``ci95_low``, ``ci95_high``);
 - ``coupled_paired.csv``: paired enhanced-minus-standard differences (same seed, same other settings: common
   random numbers) per enhanced variant, cell and metric, with 95% t-CIs;
 - ``fig_coupled.png``: throughput, minimum time-to-collision, AOR and PEOR against the number of interferers
@@ -22,8 +22,11 @@ import pandas as pd
 from rampmerge.sim.outputs import write_csv
 from rampmerge.stats import describe
 from rampmerge.sweep.paired import paired_differences
+from rampmerge.v2x.config import SCHEMES
 
-CELL = ["beliefs.mode", "beliefs.interferers", "beliefs.correction", "sim.safety_net"]
+#: "beliefs" is the label of a cell's belief provider: "perfect", or the MAC scheme of the V2X provider.
+CELL = ["beliefs", "beliefs.interferers", "beliefs.correction", "sim.safety_net"]
+BASELINE_SCHEME = "standard"
 METRICS = [
     "collisions",
     "emergency_brakes",
@@ -47,6 +50,13 @@ def metric_names(runs: pd.DataFrame) -> list[str]:
     return [m for m in METRICS if m in runs.columns] + belief
 
 
+def with_belief_label(runs: pd.DataFrame) -> pd.DataFrame:
+    """Add the ``beliefs`` label (the sweep varies two keys together: ``beliefs.mode`` and ``v2x.mac.scheme``)."""
+    scheme = runs["v2x.mac.scheme"] if "v2x.mac.scheme" in runs.columns else BASELINE_SCHEME
+    label = runs["beliefs.mode"].where(runs["beliefs.mode"] != "v2x", scheme)
+    return runs.assign(beliefs=label)
+
+
 def cell_table(runs: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for key, group in runs.groupby(CELL, sort=True):
@@ -57,9 +67,9 @@ def cell_table(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def paired_table(runs: pd.DataFrame) -> pd.DataFrame:
-    others = [c for c in CELL if c != "beliefs.mode"]
-    treatments = [m for m in ("v2x-enhanced", "v2x-enhanced-resource") if (runs["beliefs.mode"] == m).any()]
-    return paired_differences(runs, "beliefs.mode", "v2x-standard", treatments, others, metric_names(runs))
+    others = [c for c in CELL if c != "beliefs"]
+    treatments = [s for s in SCHEMES if s != BASELINE_SCHEME and (runs["beliefs"] == s).any()]
+    return paired_differences(runs, "beliefs", BASELINE_SCHEME, treatments, others, metric_names(runs))
 
 
 def plot(table: pd.DataFrame, path: Path) -> None:
@@ -77,11 +87,11 @@ def plot(table: pd.DataFrame, path: Path) -> None:
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.6))
     for ax, (metric, net, title) in zip(axes, panels, strict=True):
         sub = table[(table["metric"] == metric) & (table["sim.safety_net"] == net)]
-        for (mode, correction), g in sub.groupby(["beliefs.mode", "beliefs.correction"], sort=True):
+        for (mode, correction), g in sub.groupby(["beliefs", "beliefs.correction"], sort=True):
             if mode == "perfect" and correction != "dead-reckoning":
                 continue
             g = g.sort_values("beliefs.interferers")
-            label = mode if mode == "perfect" else f"{mode.removeprefix('v2x-')} ({correction})"
+            label = mode if mode == "perfect" else f"{mode} ({correction})"
             style = "--" if correction == "none" else "-"
             ax.errorbar(
                 g["beliefs.interferers"], g["mean"], yerr=g["ci95_half_width"].fillna(0.0),
@@ -109,7 +119,7 @@ def main() -> int:
             file=sys.stderr,
         )
         return 2
-    runs = pd.read_csv(runs_csv)
+    runs = with_belief_label(pd.read_csv(runs_csv))
     table = cell_table(runs)
     write_csv(args.sweep_dir / "coupled_table.csv", table)
     paired = paired_table(runs)

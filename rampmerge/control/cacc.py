@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from rampmerge.sim.beliefs import BeliefSet
+from rampmerge.beliefs.state import BeliefSet
 
 
 @dataclass(frozen=True, slots=True)
@@ -28,6 +28,27 @@ def follow_request(ego_id: str, ego_projected_m: float, min_gap_m: float, belief
         return None
     gap = leader.projected_m - leader.length_m - ego_projected_m - min_gap_m
     return FollowRequest(gap, leader.speed_mps, leader.vehicle_id)
+
+
+#: The radar overrides V2X when it sees a same-lane vehicle this much nearer than the believed leader (m).
+SENSOR_GAP_TOLERANCE_M = 1.0
+
+
+def prefers_sensor(request: FollowRequest | None, beliefs: BeliefSet, staleness_threshold_ms: float) -> bool:
+    """Whether to follow the radar's leader instead of the believed one (CACC degrades to ACC).
+
+    Only when the radar sees someone (``beliefs.sensed``), and then when no leader is believed, the believed
+    leader's information is older than the threshold, or the radar sees a vehicle clearly nearer than the
+    believed leader (one V2X does not know of).
+    """
+    sensed = beliefs.sensed
+    if sensed is None:
+        return False
+    return (
+        request is None
+        or beliefs.age_s(request.leader_id) * 1000.0 > staleness_threshold_ms
+        or sensed.gap_m < request.gap_m - SENSOR_GAP_TOLERANCE_M
+    )
 
 
 def free_flow_speed_mps(

@@ -30,10 +30,11 @@ from numpy.typing import NDArray
 from rampmerge.config import ExperimentConfig, MergeConfig
 from rampmerge.config_io import require
 from rampmerge.control import mdp, reward
+from rampmerge.control.takeover import MergeTakeover, MergeVehicle
 from rampmerge.rl.protocol import StepResult
 from rampmerge.seeding import split_seed
 from rampmerge.sim.loop import Episode, resolve_net
-from rampmerge.sim.merge import MergeTakeover, MergeVehicle
+from rampmerge.sim.wiring import make_takeover
 
 
 @dataclass(frozen=True)
@@ -63,15 +64,6 @@ def training_scenario(config: ExperimentConfig) -> ExperimentConfig:
     return dataclasses.replace(config, merge=merge)
 
 
-class _SlotTakeover(MergeTakeover):
-    def __init__(self, config: ExperimentConfig, env: SumoMergeEnv) -> None:
-        super().__init__(config, load_policy=False, gap_scale_m=env.env_config.observation_gap_scale_m)
-        self._env = env
-
-    def accepts_rl(self, vehicle_id: str) -> bool:
-        return self._env._claim_slot(vehicle_id)
-
-
 class SumoMergeEnv:
     """SUMO merge environment with ``n_slots`` agent slots (see the module docstring)."""
 
@@ -98,6 +90,15 @@ class SumoMergeEnv:
         return self.config.merge
 
     # -- slots ---------------------------------------------------------------------------------------------
+    def _takeover(self) -> MergeTakeover:
+        """The episode's takeover: the trainer supplies the actions, and a vehicle gets RL only if a slot is free."""
+        return make_takeover(
+            self.config,
+            load_policy=False,
+            gap_scale_m=self.env_config.observation_gap_scale_m,
+            admit_rl=self._claim_slot,
+        )
+
     def _claim_slot(self, vehicle_id: str) -> bool:
         taken = sum(s is not None for s in self._slots) + len(self._pending)
         if taken >= self.n_slots:
@@ -153,7 +154,7 @@ class SumoMergeEnv:
         self.close()
         self._slots = [None] * self.n_slots
         self._pending = []
-        ep = Episode(self.config, split_seed(seed), self._net, takeover=_SlotTakeover(self.config, self))
+        ep = Episode(self.config, split_seed(seed), self._net, takeover=self._takeover())
         self._episode = ep.__enter__()
         self._advance()
         self._skip_to_decision()

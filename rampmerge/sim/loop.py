@@ -9,7 +9,7 @@ Each 0.1 s step:
 5. actuation: ``setSpeed`` for every vehicle, every step. There is one code path in every belief mode;
    no vehicle is ever handed back to SUMO's own leader search.
 Lane changes stay with SUMO's sublane model (SL2015) unless ``merge.controller`` takes merging vehicles
-over from P to O (:mod:`rampmerge.sim.merge`): in step 2 their Hard-C checks run on the new poses, they
+over from P to O (:mod:`rampmerge.control.takeover`): in step 2 their Hard-C checks run on the new poses, they
 hand back at O and new ones are taken over at P; in steps 4-5 their controller (CACC-TP or the RL policy)
 drives the bicycle model and the pose goes to SUMO with ``moveToXY`` instead of ``setSpeed``.
 
@@ -19,7 +19,6 @@ environment; :func:`run_episode` drives it and gives the records.
 
 from __future__ import annotations
 
-import itertools
 import logging
 import math
 from collections.abc import Callable, Mapping
@@ -28,17 +27,24 @@ from pathlib import Path
 
 import numpy as np
 
+from rampmerge.beliefs.provider import BeliefProvider
+from rampmerge.beliefs.samples import BeliefSamples
+from rampmerge.beliefs.state import BeliefSet, VehicleState
 from rampmerge.config import ExperimentConfig
 from rampmerge.control.bicycle import lateral_jerk_mps3
-from rampmerge.control.cacc import follow_request, free_flow_speed_mps
+from rampmerge.control.cacc import follow_request, free_flow_speed_mps, prefers_sensor
+from rampmerge.control.takeover import (
+    NO_LANE_CHANGE_MODE,
+    SUMO_DEFAULT_LANE_CHANGE_MODE,
+    MergeTakeover,
+    MergeVehicle,
+)
 from rampmerge.nets.build import net_for
 from rampmerge.nets.frame import NetFrame, load_frame
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
 from rampmerge.seeding import RunSeeds
-from rampmerge.sim.belief_metrics import BeliefSamples
-from rampmerge.sim.beliefs import BeliefProvider, BeliefSet, PerfectBeliefs
-from rampmerge.sim.merge import NO_LANE_CHANGE_MODE, SUMO_DEFAULT_LANE_CHANGE_MODE, MergeTakeover, MergeVehicle
-from rampmerge.sim.session import OFF_ROAD, CollisionRecord, SumoSession, VehicleState
+from rampmerge.sim.session import OFF_ROAD, CollisionRecord, SumoSession
+from rampmerge.sim.wiring import make_beliefs, make_takeover
 from rampmerge.traffic import VehicleSpec, inflow_vehicles, platoon_vehicles
 
 log = logging.getLogger(__name__)
@@ -62,9 +68,6 @@ TRAJECTORY_COLUMNS = (
     "fuel_mg_per_s",
     "co2_mg_per_s",
 )
-
-#: The radar overrides V2X when it sees a same-lane vehicle this much nearer than the believed leader (m).
-SENSOR_GAP_TOLERANCE_M = 1.0
 
 EVENT_COLUMNS = ("time_s", "event", "vehicle_id", "other_id", "detail")
 
@@ -106,42 +109,6 @@ def draw_traffic(config: ExperimentConfig, seeds: RunSeeds, frame: NetFrame) -> 
     return platoon_vehicles(rng, config.geometry, lengths, config.traffic, config.vehicle)
 
 
-def make_beliefs(config: ExperimentConfig, seeds: RunSeeds, frame: NetFrame, log: bool = False) -> BeliefProvider:
-    """The belief provider ``config.beliefs.mode`` asks for (perfect, or V2X with its MAC scheme)."""
-    if not config.beliefs.uses_v2x:
-        return PerfectBeliefs(config.vehicle.length_m, log=log)
-    from rampmerge.sim.v2x_beliefs import V2XBeliefs
-
-    return V2XBeliefs(config, seeds.v2x, frame, log=log)
-
-
-def sensed_leaders(
-    truth: dict, length_m: float, min_gap_m: float, range_m: float
-) -> dict[str, tuple[str, float, float]]:
-    """Radar: per vehicle, the same-lane vehicle ahead within ``range_m`` as (id, gap in SUMO's convention, speed).
-
-    Ground truth without delay; a leader on the next lane (across a junction) is not seen.
-    """
-    by_lane: dict[str, list] = {}
-    for s in truth.values():
-        by_lane.setdefault(s.lane_id, []).append(s)
-    out = {}
-    for states in by_lane.values():
-        states.sort(key=lambda s: s.lane_pos_m)
-        for follower, leader in itertools.pairwise(states):
-            bumper_gap = leader.lane_pos_m - length_m - follower.lane_pos_m
-            if bumper_gap <= range_m:
-                out[follower.vehicle_id] = (leader.vehicle_id, bumper_gap - min_gap_m, leader.speed_mps)
-    return out
-
-
-def believed_leader_age_s(beliefs: BeliefSet, leader_id: str) -> float:
-    for b in beliefs.beliefs:
-        if b.vehicle_id == leader_id:
-            return beliefs.at_s - b.generated_s
-    return float("inf")
-
-
 class Episode:
     """One episode, steppable: ``with Episode(...) as ep: while ep.advance(): ep.actuate()``.
 
@@ -175,7 +142,7 @@ class Episode:
         self.provider = beliefs if beliefs is not None else make_beliefs(config, seeds, frame, log=log_beliefs)
         self.takeover = takeover
         if takeover is None and config.merge.takes_over:
-            self.takeover = MergeTakeover(config)
+            self.takeover = make_takeover(config)
         self.origin_of = {s.vehicle_id: s.origin for s in self.specs}
         self.result = EpisodeResult(self.specs)
         self.session = SumoSession(config, net_path, frame, seeds.sumo_seed)
@@ -294,26 +261,23 @@ class Episode:
             self.result.max_abs_lateral_jerk_mps3 = jerk if math.isnan(prev) else max(prev, jerk)
 
     # -- steps 4-5 ------------------------------------------------------------------------------------------
-    def _cacc_speed(self, vid: str, s: VehicleState, believed: BeliefSet, radar: dict) -> tuple:
-        """(mode, leader id, believed gap, next speed) of SUMO's CACC on the vehicle's beliefs (step 4)."""
+    def _cacc_speed(self, vid: str, s: VehicleState, believed: BeliefSet) -> tuple:
+        """(mode, leader id, believed gap, next speed) of SUMO's CACC on the vehicle's beliefs (step 4).
+
+        With the radar provider a belief set also carries the radar's leader; the controller's rule decides
+        whether the vehicle degrades to ACC on it (SUMO's ACC model then answers the follow request)."""
         vehicle, sensor, session = self.config.vehicle, self.config.beliefs.sensor, self.session
         request = follow_request(vid, s.projected_m, vehicle.min_gap_m, believed)
-        use_sensor = (
-            sensor.enabled
-            and vid in radar
-            and (
-                request is None
-                or believed_leader_age_s(believed, request.leader_id) * 1000.0 > sensor.staleness_threshold_ms
-                or radar[vid][1] < request.gap_m - SENSOR_GAP_TOLERANCE_M
-            )
-        )
+        use_sensor = prefers_sensor(request, believed, sensor.staleness_threshold_ms)
         if use_sensor != (vid in self._on_sensor):
             session.set_acc_fallback(vid, use_sensor)
             (self._on_sensor.add if use_sensor else self._on_sensor.discard)(vid)
         if use_sensor:
-            leader_id, gap, leader_speed = radar[vid]
-            v_next = session.follow_speed(vid, s.speed_mps, gap, leader_speed, vehicle.decel_mps2, leader_id)
-            return "acc-sensor", leader_id, gap, v_next
+            sensed = believed.sensed
+            v_next = session.follow_speed(
+                vid, s.speed_mps, sensed.gap_m, sensed.speed_mps, vehicle.decel_mps2, sensed.vehicle_id
+            )
+            return "acc-sensor", sensed.vehicle_id, sensed.gap_m, v_next
         if request is None:
             v_next = free_flow_speed_mps(
                 s.speed_mps, vehicle.accel_mps2, self.dt, self.allowed(s.lane_id), vehicle.max_speed_mps
@@ -330,8 +294,6 @@ class Episode:
         t, truth, dt = self.time_s, self.truth, self.dt
         emergency_dv = vehicle.emergency_decel_mps2 * dt
         accel_dv = vehicle.accel_mps2 * dt
-        sensor = config.beliefs.sensor
-        radar = sensed_leaders(truth, vehicle.length_m, vehicle.min_gap_m, sensor.range_m) if sensor.enabled else {}
         active = self.takeover.active if self.takeover is not None else {}
         rows = result.trajectory_rows
         nan = float("nan")
@@ -340,7 +302,7 @@ class Episode:
                 session.set_speed_mode(vid, config.sim.speed_mode)
                 result.events.append((t, "insertion", vid, "", s.lane_id))
             believed = self.provider.beliefs_of(vid)
-            mode, leader_id, gap, v_next = self._cacc_speed(vid, s, believed, radar)
+            mode, leader_id, gap, v_next = self._cacc_speed(vid, s, believed)
             # the limits SUMO's finalizeSpeed applies natively (and no longer enforces once the safety net is
             # off): emergency deceleration, a_max, and the lane's allowed speed
             v_next = min(max(v_next, s.speed_mps - emergency_dv, 0.0), s.speed_mps + accel_dv, self.allowed(s.lane_id))

@@ -17,6 +17,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from rampmerge.beliefs.state import VehicleState
 from rampmerge.config import ExperimentConfig
 from rampmerge.errors import SumoError
 from rampmerge.nets.frame import NetFrame, heading_rad, to_paper_xy
@@ -39,25 +40,6 @@ def _libsumo():
     except ImportError as exc:  # pragma: no cover - depends on the install
         raise SumoError(f"libsumo is not importable ({exc}); {INSTALL_HINT}") from exc
     return libsumo
-
-
-@dataclass(frozen=True, slots=True)
-class VehicleState:
-    """Ground truth of one vehicle at one step (paper frame; SUMO's front-bumper reference point)."""
-
-    vehicle_id: str
-    lane_id: str
-    lane_index: int
-    lane_pos_m: float
-    projected_m: float
-    x_m: float
-    y_m: float
-    speed_mps: float
-    accel_mps2: float
-    heading_rad: float
-    road: str
-    fuel_mg_per_s: float
-    co2_mg_per_s: float
 
 
 @dataclass(frozen=True, slots=True)

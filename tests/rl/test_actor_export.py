@@ -49,7 +49,7 @@ def test_policy_file_carries_the_observation_gap_scale(tmp_path):
     """Format 2 records the dx divisor the actor was trained with; format 1 files mean 100 m. The loop's
     observation of a loaded policy uses it, so dx = 10 m reaches a 20-m policy as 0.5."""
     from rampmerge.config import config_from_dict
-    from rampmerge.sim.merge import MergeTakeover
+    from rampmerge.sim.wiring import make_takeover
 
     cfg = NetworkConfig()
     path = export_actor_npz(build_actor(cfg), cfg, tmp_path / "p20.npz", observation_gap_scale_m=20.0)
@@ -60,7 +60,7 @@ def test_policy_file_carries_the_observation_gap_scale(tmp_path):
     legacy["format_version"] = np.array(1)
     np.savez(tmp_path / "v1.npz", **legacy)
     assert NumpyPolicy.load(tmp_path / "v1.npz").observation_gap_scale_m == 100.0
-    takeover = MergeTakeover(config_from_dict({"merge": {"controller": "rl", "policy": str(path)}}))
+    takeover = make_takeover(config_from_dict({"merge": {"controller": "rl", "policy": str(path)}}))
     assert takeover.observation.scales()[5] == 20.0 and takeover.observation.scales()[7] == 20.0
 
 

@@ -1,6 +1,8 @@
-"""Merge takeover: a ramp vehicle driven by CACC-TP or the RL policy from P to O (numpy only, no libsumo).
+"""Merge takeover: a ramp vehicle driven by CACC-TP or the RL policy from P to O (numpy only, no SUMO).
 
-The loop (:mod:`rampmerge.sim.loop`) owns the order of a step; this module holds what the takeover adds:
+A controller: it depends on the belief seam and its own configs only (the simulation wires it up in
+:mod:`rampmerge.sim.wiring`). The loop (:mod:`rampmerge.sim.loop`) owns the order of a step; this module
+holds what the takeover adds:
 
 * **At P** (the first step a ramp vehicle is on the acceleration lane proper; netconvert's junction at P
   ends at front-bumper x = -173.3 m) the vehicle's bicycle state is initialised from SUMO's truth
@@ -23,19 +25,19 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
-from rampmerge.config import ExperimentConfig, MergeConfig
+from rampmerge.beliefs.state import BeliefSet
 from rampmerge.control import bicycle, collision, mdp, shield, two_point
+from rampmerge.control.merge_config import MergeConfig
 from rampmerge.control.policy_numpy import NumpyPolicy
 from rampmerge.control.reward import Neighbour
 from rampmerge.errors import ConfigError
-from rampmerge.sim.beliefs import BeliefSet
 
 #: SUMO's default lane-change mode (restored at O) and "no lane changes of SUMO's own" (during takeover).
 SUMO_DEFAULT_LANE_CHANGE_MODE = 1621
@@ -52,36 +54,19 @@ def resolve_policy_path(path: str) -> Path:
     return REPO_ROOT / p
 
 
-def bicycle_config(config: ExperimentConfig) -> bicycle.BicycleConfig:
-    m, v = config.merge, config.vehicle
-    return bicycle.BicycleConfig(
-        wheelbase_m=m.wheelbase_m,
-        length_m=v.length_m,
-        width_m=v.width_m,
-        step_s=config.sim.step_length_s,
-        max_speed_mps=v.max_speed_mps,
-        min_accel_mps2=-v.decel_mps2,
-        max_accel_mps2=v.accel_mps2,
-        max_steer_deg=m.max_steer_deg,
-        max_steer_rate_deg_per_s=m.max_steer_rate_deg_per_s or None,
-        steering_law=m.steering_law,
-    )
+@dataclass(frozen=True)
+class TakeoverSetup:
+    """Everything the takeover needs, already resolved from the experiment config (by the simulation)."""
+
+    merge: MergeConfig
+    bicycle: bicycle.BicycleConfig
+    two_point: two_point.TwoPointConfig
+    road: collision.RoadArea
+    """The drivable area for the road-edge check."""
 
 
-def two_point_config(config: ExperimentConfig) -> two_point.TwoPointConfig:
-    m, g = config.merge, config.geometry
-    return two_point.TwoPointConfig(
-        near_distance_m=m.near_distance_m,
-        far_distance_m=m.far_distance_m,
-        k_far=m.k_far,
-        k_near=m.k_near,
-        k_integral=m.k_integral,
-        step_s=config.sim.step_length_s,
-        max_steer_deg=m.max_steer_deg,
-        lane_width_m=g.lane_width_m,
-        lane_change_start_x_m=g.x_p_m,
-        lane_change_length_m=m.lane_change_length_m,
-    )
+def admit_every_vehicle(vehicle_id: str) -> bool:
+    return True
 
 
 @dataclass
@@ -116,23 +101,27 @@ class MergeTakeover:
 
     def __init__(
         self,
-        config: ExperimentConfig,
+        setup: TakeoverSetup,
         policy: NumpyPolicy | None = None,
         load_policy: bool = True,
         gap_scale_m: float | None = None,
+        admit_rl: Callable[[str], bool] = admit_every_vehicle,
     ) -> None:
         """``gap_scale_m`` is the observation's dx divisor when no policy is loaded (the RL environment's);
-        with a policy, the one it was trained on is used."""
-        self.config = config
-        self.merge: MergeConfig = config.merge
-        self.bicycle = bicycle_config(config)
-        self.two_point = two_point_config(config)
+        with a policy, the one it was trained on is used. ``admit_rl(vehicle_id)`` says whether a new vehicle
+        may be driven by RL (the RL environment refuses when its agent slots are full; the vehicle then falls
+        back to CACC-TP)."""
+        self.setup = setup
+        self.merge: MergeConfig = setup.merge
+        self.bicycle = setup.bicycle
+        self.two_point = setup.two_point
         self.shield = shield.ShieldConfig(
             horizon_s=self.merge.shield_horizon_s, heading_time_s=self.merge.shield_heading_time_s
         )
-        self.road = collision.RoadArea.from_geometry(config.geometry, self.merge.ramp_tail_m)
-        self.length_m = config.vehicle.length_m
-        self.width_m = config.vehicle.width_m
+        self.road = setup.road
+        self.length_m = setup.bicycle.length_m
+        self.width_m = setup.bicycle.width_m
+        self.admit_rl = admit_rl
         if policy is None and self.merge.controller == "rl" and load_policy:
             path = resolve_policy_path(self.merge.policy)
             if not path.is_file():
@@ -176,18 +165,13 @@ class MergeTakeover:
     def take_over(
         self, vehicle_id: str, time_s: float, x_m: float, y_m: float, speed_mps: float, heading: float
     ) -> MergeVehicle:
-        mode = "rl" if self.merge.controller == "rl" and self.accepts_rl(vehicle_id) else "cacc-tp"
+        mode = "rl" if self.merge.controller == "rl" and self.admit_rl(vehicle_id) else "cacc-tp"
         xr, yr = self.rear_axle(x_m, y_m, heading)
         state = bicycle.BicycleState.of(xr, yr, speed_mps, heading, 0.0)
         tp = two_point.initial_state(xr, yr, heading, self.merge.wheelbase_m, self.two_point)
         mv = MergeVehicle(vehicle_id, mode, state, time_s, tp=tp, prev_heading_rad=heading)
         self.active[vehicle_id] = mv
         return mv
-
-    def accepts_rl(self, vehicle_id: str) -> bool:
-        """Whether a new vehicle can be driven by RL; the RL environment overrides it when its slots are full
-        (the vehicle then falls back to CACC-TP)."""
-        return True
 
     def hard_check(self, mv: MergeVehicle, ids: list[str], corners: NDArray, ref_xy: NDArray) -> str:
         """ "collision", "road_edge" or "" for the vehicle's current pose (collision wins)."""

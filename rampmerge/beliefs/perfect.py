@@ -1,0 +1,76 @@
+"""Ground-truth beliefs (age 0), and the shifted sensitivity probe."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import replace
+
+import numpy as np
+
+from rampmerge.beliefs.provider import BeliefProvider, ProviderContext
+from rampmerge.beliefs.samples import BeliefSamples
+from rampmerge.beliefs.state import Belief, BeliefSet, VehicleState
+
+
+class PerfectBeliefs:
+    """Every vehicle knows every other vehicle's true state instantly (age 0)."""
+
+    def __init__(self, length_m: float, log: bool = False) -> None:
+        self._length_m = length_m
+        self._log = log
+        self._shared = BeliefSet((), ())
+        self.samples = BeliefSamples()
+
+    def update(self, time_s: float, truth: Mapping[str, VehicleState]) -> None:
+        ids = list(truth)
+        xy = np.array([(s.x_m, s.y_m) for s in truth.values()]).reshape(-1, 2)
+        distance = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        zeros = np.zeros_like(distance)
+        pair = ~np.eye(len(ids), dtype=bool)
+        self.samples.add(ids, np.full(len(ids), time_s), pair, distance, zeros, zeros, zeros, self._log)
+        self._shared = BeliefSet.of(
+            [
+                Belief(
+                    s.vehicle_id,
+                    s.projected_m,
+                    s.x_m,
+                    s.y_m,
+                    s.speed_mps,
+                    s.heading_rad,
+                    s.road,
+                    self._length_m,
+                    time_s,
+                    time_s,
+                )
+                for s in truth.values()
+            ],
+            at_s=time_s,
+        )
+
+    def beliefs_of(self, observer_id: str) -> BeliefSet:
+        return self._shared
+
+
+def perfect_provider(context: ProviderContext) -> PerfectBeliefs:
+    """``beliefs.mode = "perfect"``."""
+    return PerfectBeliefs(context.config.vehicle.length_m, log=context.log)
+
+
+class ShiftedBeliefs:
+    """Wrap a provider and move every believed vehicle ``shift_m`` forward along the projected coordinate.
+
+    A sensitivity probe (every believed gap grows by ``shift_m``); the seam test uses it to prove that
+    controllers really act on beliefs.
+    """
+
+    def __init__(self, inner: BeliefProvider, shift_m: float) -> None:
+        self._inner = inner
+        self._shift_m = shift_m
+        self.samples = inner.samples
+
+    def update(self, time_s: float, truth: Mapping[str, VehicleState]) -> None:
+        self._inner.update(time_s, truth)
+
+    def beliefs_of(self, observer_id: str) -> BeliefSet:
+        inner = self._inner.beliefs_of(observer_id)
+        return BeliefSet.of([replace(b, projected_m=b.projected_m + self._shift_m) for b in inner.beliefs], inner.at_s)

@@ -1,0 +1,116 @@
+"""The provider interface and the registry of providers by name.
+
+A belief provider turns the ground truth of a step into, for each observer, a :class:`BeliefSet`: the other
+vehicles it knows of, with their reported state and how old that report is. ``beliefs.mode`` names a
+provider of this registry; controllers see only what the provider hands out.
+
+Providers are registered as ``"module:function"`` strings and imported only when a run asks for them, so the
+V2X provider can live above the radio layer (and nothing of the sidelink engine is imported for a
+perfect-belief run). A factory receives a :class:`ProviderContext` and returns a :class:`BeliefProvider`.
+Adding a provider is one module with its factory plus one :func:`register_provider` call (or one line in
+:data:`BUILTIN_PROVIDERS`); ``beliefs.mode`` may also name an unregistered ``"module:function"`` directly,
+which is how a spawned sweep worker finds a provider registered only in its parent.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from rampmerge.beliefs.samples import BeliefSamples
+from rampmerge.beliefs.state import BeliefSet, VehicleState
+from rampmerge.errors import ConfigError
+
+if TYPE_CHECKING:  # annotations only: the leaf never imports the layers above it at run time
+    from rampmerge.config import ExperimentConfig
+    from rampmerge.nets.frame import NetFrame
+
+
+class BeliefProvider(Protocol):
+    samples: BeliefSamples
+    """Control-instant samples (AoI, position error, true distance) for the AOR/PEOR metrics."""
+
+    def update(self, time_s: float, truth: Mapping[str, VehicleState]) -> None:
+        """Take the ground truth of the step (the provider decides what of it reaches whom)."""
+
+    def beliefs_of(self, observer_id: str) -> BeliefSet:
+        """What ``observer_id`` believes now."""
+
+
+@dataclass(frozen=True)
+class ProviderContext:
+    """What a provider factory gets: the run's config, its provider seed stream, the net, and the log switch."""
+
+    config: ExperimentConfig
+    seed: np.random.SeedSequence
+    """The run's belief stream (:func:`rampmerge.seeding.split_seed`'s ``v2x``): split it, never reseed globally."""
+    frame: NetFrame
+    log: bool = False
+    """Keep one sample row per (control instant, observer, target) for ``beliefs.csv``."""
+
+
+ProviderFactory = Callable[[ProviderContext], BeliefProvider]
+
+_TARGET = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+
+#: Providers known by name: ``beliefs.mode`` -> ``"module:function"`` of the factory.
+BUILTIN_PROVIDERS: dict[str, str] = {
+    "perfect": "rampmerge.beliefs.perfect:perfect_provider",
+    "v2x": "rampmerge.sim.v2x_beliefs:v2x_provider",
+}
+
+_registered: dict[str, str | ProviderFactory] = {}
+
+
+def register_provider(name: str, factory: str | ProviderFactory) -> None:
+    """Make ``name`` usable as ``beliefs.mode`` in this process (a ``"module:function"`` string also works in
+    spawned workers, which import it; a callable only in this process)."""
+    if name in BUILTIN_PROVIDERS:
+        raise ConfigError("beliefs.mode", name, "a name not taken by a built-in provider")
+    if isinstance(factory, str) and not _TARGET.match(factory):
+        raise ConfigError("beliefs.mode", factory, "a 'module:function' string")
+    _registered[name] = factory
+
+
+def unregister_provider(name: str) -> None:
+    _registered.pop(name, None)
+
+
+def provider_names() -> list[str]:
+    return sorted({*BUILTIN_PROVIDERS, *_registered})
+
+
+def is_provider(name: str) -> bool:
+    """Whether ``beliefs.mode = name`` names a provider (registered, or a ``"module:function"`` string)."""
+    return name in BUILTIN_PROVIDERS or name in _registered or bool(_TARGET.match(name))
+
+
+def _resolve(target: str) -> ProviderFactory:
+    module_name, func_name = target.split(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ConfigError("beliefs.mode", target, f"an importable module ({exc})") from None
+    func = getattr(module, func_name, None)
+    if not callable(func):
+        raise ConfigError("beliefs.mode", target, f"a function defined in {module_name}")
+    return func
+
+
+def provider_factory(name: str) -> ProviderFactory:
+    """The factory ``beliefs.mode = name`` selects."""
+    entry: Any = BUILTIN_PROVIDERS.get(name) or _registered.get(name)
+    if entry is None:
+        if not _TARGET.match(name):
+            raise ConfigError("beliefs.mode", name, "one of " + ", ".join(provider_names()) + ", or 'module:function'")
+        entry = name
+    return _resolve(entry) if isinstance(entry, str) else entry
+
+
+def make_provider(name: str, context: ProviderContext) -> BeliefProvider:
+    return provider_factory(name)(context)

@@ -1,0 +1,67 @@
+"""Control-instant samples of what vehicles believe (the raw material of AOR / PEOR).
+
+Providers append (observer, target) matrices at every control instant; the metrics themselves are computed
+above the seam (:mod:`rampmerge.sim.belief_metrics`), where the radio layer's rate functions live.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+BELIEF_LOG_COLUMNS = (
+    "time_s",
+    "observer",
+    "target",
+    "true_distance_m",
+    "aoi_ms",
+    "error_before_m",
+    "error_after_m",
+)
+
+
+@dataclass
+class BeliefSamples:
+    """Accumulates samples step by step (arrays; the optional log keeps one row per pair)."""
+
+    aoi_ms: list[np.ndarray] = field(default_factory=list)
+    error_m: list[np.ndarray] = field(default_factory=list)
+    distance_m: list[np.ndarray] = field(default_factory=list)
+    log_rows: list[tuple] = field(default_factory=list)
+
+    def add(
+        self,
+        ids: Sequence[str],
+        time_s: np.ndarray,
+        pair: np.ndarray,
+        distance_m: np.ndarray,
+        aoi_ms: np.ndarray,
+        error_before_m: np.ndarray,
+        error_after_m: np.ndarray,
+        log: bool,
+    ) -> None:
+        """Matrices are (observer, target); ``pair`` masks the pairs that count; ``time_s`` is per observer."""
+        self.aoi_ms.append(aoi_ms[pair])
+        self.error_m.append(error_after_m[pair])
+        self.distance_m.append(distance_m[pair])
+        if log:
+            for i, j in zip(*np.nonzero(pair), strict=True):
+                self.log_rows.append(
+                    (
+                        time_s[i],
+                        ids[i],
+                        ids[j],
+                        distance_m[i, j],
+                        aoi_ms[i, j],
+                        error_before_m[i, j],
+                        error_after_m[i, j],
+                    )
+                )
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        def cat(parts: list[np.ndarray]) -> np.ndarray:
+            return np.concatenate(parts) if parts else np.zeros(0)
+
+        return cat(self.aoi_ms), cat(self.error_m), cat(self.distance_m)

@@ -1,0 +1,83 @@
+"""Wiring: build the seam's and the controllers' parts from one experiment config.
+
+The controllers (``control/``) and the belief providers (``beliefs/``) take only their own configs; this
+module, above them, is where the experiment config is taken apart for them. Nothing here steps SUMO.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from rampmerge.beliefs.perfect import ShiftedBeliefs
+from rampmerge.beliefs.provider import BeliefProvider, ProviderContext, make_provider
+from rampmerge.beliefs.radar import RadarFallbackBeliefs
+from rampmerge.config import ExperimentConfig
+from rampmerge.control import bicycle, collision, two_point
+from rampmerge.control.policy_numpy import NumpyPolicy
+from rampmerge.control.takeover import MergeTakeover, TakeoverSetup, admit_every_vehicle
+from rampmerge.nets.frame import NetFrame
+from rampmerge.seeding import RunSeeds
+
+__all__ = ["ShiftedBeliefs", "bicycle_config", "make_beliefs", "make_takeover", "takeover_setup", "two_point_config"]
+
+
+def make_beliefs(config: ExperimentConfig, seeds: RunSeeds, frame: NetFrame, log: bool = False) -> BeliefProvider:
+    """The provider ``beliefs.mode`` names, wrapped by the radar fallback when ``beliefs.sensor.enabled``."""
+    provider = make_provider(config.beliefs.mode, ProviderContext(config, seeds.v2x, frame, log))
+    sensor = config.beliefs.sensor
+    if sensor.enabled:
+        v = config.vehicle
+        provider = RadarFallbackBeliefs(provider, v.length_m, v.min_gap_m, sensor.range_m)
+    return provider
+
+
+def bicycle_config(config: ExperimentConfig) -> bicycle.BicycleConfig:
+    m, v = config.merge, config.vehicle
+    return bicycle.BicycleConfig(
+        wheelbase_m=m.wheelbase_m,
+        length_m=v.length_m,
+        width_m=v.width_m,
+        step_s=config.sim.step_length_s,
+        max_speed_mps=v.max_speed_mps,
+        min_accel_mps2=-v.decel_mps2,
+        max_accel_mps2=v.accel_mps2,
+        max_steer_deg=m.max_steer_deg,
+        max_steer_rate_deg_per_s=m.max_steer_rate_deg_per_s or None,
+        steering_law=m.steering_law,
+    )
+
+
+def two_point_config(config: ExperimentConfig) -> two_point.TwoPointConfig:
+    m, g = config.merge, config.geometry
+    return two_point.TwoPointConfig(
+        near_distance_m=m.near_distance_m,
+        far_distance_m=m.far_distance_m,
+        k_far=m.k_far,
+        k_near=m.k_near,
+        k_integral=m.k_integral,
+        step_s=config.sim.step_length_s,
+        max_steer_deg=m.max_steer_deg,
+        lane_width_m=g.lane_width_m,
+        lane_change_start_x_m=g.x_p_m,
+        lane_change_length_m=m.lane_change_length_m,
+    )
+
+
+def takeover_setup(config: ExperimentConfig) -> TakeoverSetup:
+    return TakeoverSetup(
+        merge=config.merge,
+        bicycle=bicycle_config(config),
+        two_point=two_point_config(config),
+        road=collision.RoadArea.from_geometry(config.geometry, config.merge.ramp_tail_m),
+    )
+
+
+def make_takeover(
+    config: ExperimentConfig,
+    policy: NumpyPolicy | None = None,
+    load_policy: bool = True,
+    gap_scale_m: float | None = None,
+    admit_rl: Callable[[str], bool] = admit_every_vehicle,
+) -> MergeTakeover:
+    """The merge takeover of ``config`` (see :class:`rampmerge.control.takeover.MergeTakeover`)."""
+    return MergeTakeover(takeover_setup(config), policy, load_policy, gap_scale_m, admit_rl)
