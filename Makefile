@@ -24,9 +24,10 @@ demo: $(STAMP)  ## one headless ramp-merge episode on the embedded defaults -> r
 test: $(STAMP)  ## the whole test suite
 	$(BIN)/python -m pytest -q
 
-lint: $(STAMP)  ## ruff check + ruff format --check
+lint: $(STAMP)  ## ruff check + ruff format --check + the import layers (import-linter, docs/architecture.md)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
 
 format: $(STAMP)
 	$(BIN)/ruff format .

@@ -89,7 +89,8 @@ def vehicle_outcomes(events: pd.DataFrame, trajectory: pd.DataFrame) -> pd.DataF
     """One row per taken-over merging vehicle: ``vehicle_id``, ``handover_s`` (at P), ``release_s`` (at O, NaN
     when never released), ``violation_s`` and ``violation`` (first Hard-C violation, ``collision`` or
     ``road_edge``), and ``outcome``: the violation, else ``success`` when released at O, else ``timeout``.
-    The same rule as ``rampmerge.sim.merge`` (a vehicle that violated Hard-C is a failure even if it reaches O)."""
+    The same rule as ``rampmerge.control.takeover`` (a vehicle that violated Hard-C is a failure even if it
+    reaches O)."""
     taken = trajectory[trajectory["control_mode"].isin(TAKEOVER_MODES)]
     rows = []
     for vid in sorted(taken["vehicle_id"].unique(), key=_vehicle_order):

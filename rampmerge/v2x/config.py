@@ -11,7 +11,8 @@ from typing import Literal
 
 from rampmerge.config_io import require
 
-Scheme = Literal["standard", "enhanced", "enhanced-resource", "random"]
+#: The MAC schemes, by the name ``v2x.mac.scheme`` takes: the one list of them (the strategies are in
+#: :data:`rampmerge.v2x.mac.STRATEGIES`). Adding a scheme: its strategy in mac.py, its name here, a test.
 SCHEMES: tuple[str, ...] = ("standard", "enhanced", "enhanced-resource", "random")
 
 # Resource reservation intervals Rel-14 allows (TS 36.331 SL-RestrictResourceReservationPeriod: 20, 50, k*100 ms).
@@ -25,7 +26,7 @@ SENSING_WINDOW_MS = 1000
 class MacConfig:
     """SB-SPS / ESB-SPS medium access parameters."""
 
-    scheme: Scheme = "standard"
+    scheme: str = "standard"
     """Resource selection strategy: standard SB-SPS, the paper's ESB-SPS in its subframe reading (`enhanced`) or its
     resource reading (`enhanced-resource`), or `random` (no sensing; uniform in the selection window)."""
     rri_ms: int = 20

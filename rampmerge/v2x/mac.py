@@ -17,12 +17,13 @@ projected into the future and how many of the selecting vehicle's own future use
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from rampmerge.errors import ConfigError
-from rampmerge.v2x.config import SENSING_WINDOW_MS, MacConfig
+from rampmerge.v2x.config import SCHEMES, SENSING_WINDOW_MS, MacConfig
 from rampmerge.v2x.resources import selection_window
 
 
@@ -224,16 +225,20 @@ class RandomSelection(SensingStrategy):
         return SensedScis.empty().subframe, SensedScis.empty().subchannel, SensedScis.empty().rsrp_dbm
 
 
+#: Each MAC scheme's strategy, by the name ``v2x.mac.scheme`` uses (the names are listed once, in
+#: :data:`rampmerge.v2x.config.SCHEMES`; a test checks that the two agree).
+STRATEGIES: dict[str, Callable[[], SensingStrategy]] = {
+    "standard": StandardSensing,
+    "enhanced": lambda: EnhancedSensing(match_subchannel=False),
+    "enhanced-resource": lambda: EnhancedSensing(match_subchannel=True),
+    "random": RandomSelection,
+}
+
+
 def make_strategy(scheme: str) -> SensingStrategy:
-    if scheme == "standard":
-        return StandardSensing()
-    if scheme == "enhanced":
-        return EnhancedSensing(match_subchannel=False)
-    if scheme == "enhanced-resource":
-        return EnhancedSensing(match_subchannel=True)
-    if scheme == "random":
-        return RandomSelection()
-    raise ConfigError("mac.scheme", scheme, "standard, enhanced, enhanced-resource or random")
+    if scheme not in STRATEGIES:
+        raise ConfigError("mac.scheme", scheme, "one of " + ", ".join(SCHEMES))
+    return STRATEGIES[scheme]()
 
 
 def half_duplex_excluded(

@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rampmerge.errors import ConfigError
 from rampmerge.v2x.config import MacConfig
 from rampmerge.v2x.mac import SensedScis, SensingHistory, exclusion, make_strategy, select_resource
 from rampmerge.v2x.resources import reselection_counter_range, selection_window
@@ -117,3 +119,14 @@ def test_selection_invariants(rows, own, counter, scheme, seed):
         if (free & remaining).sum() >= need:
             # Enough resources avoid every known above-threshold reservation: one of them is chosen.
             assert free[idx]
+
+
+def test_every_scheme_name_has_its_strategy_and_only_those():
+    """The scheme names are listed once (v2x.config.SCHEMES); the MAC has exactly one strategy for each."""
+    from rampmerge.v2x.config import SCHEMES
+    from rampmerge.v2x.mac import STRATEGIES, make_strategy
+
+    assert tuple(STRATEGIES) == SCHEMES
+    assert [make_strategy(s).name for s in SCHEMES] == list(SCHEMES)
+    with pytest.raises(ConfigError, match="one of standard, enhanced, enhanced-resource, random"):
+        make_strategy("esb")
