@@ -1,9 +1,9 @@
 """The slot protocol as a TorchRL env, so that a TorchRL collector can produce the PPO rollout.
 
-:class:`SlotEnv` wraps a :class:`~rampmerge.rl.ppo._EnvCursor` (the env plus its episode stream) as an
+:class:`SlotEnv` wraps a :class:`~rampmerge.rl.cursor.EnvCursor` (the env plus its episode stream) as an
 :class:`~torchrl.envs.EnvBase` whose batch is the agent slots; :func:`collect_with_collector` drives it with
 a :class:`~torchrl.collectors.Collector` (TorchRL 0.15's name for the former ``SyncDataCollector``) and
-returns the same :class:`~rampmerge.rl.ppo.Rollout` as :func:`~rampmerge.rl.ppo.collect`, bit for bit.
+returns the same :class:`~rampmerge.rl.cursor.Rollout` as :func:`~rampmerge.rl.ppo.collect`, bit for bit.
 
 Why the design is as it is:
 
@@ -47,8 +47,8 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType
 
+from rampmerge.rl.cursor import EnvCursor, Rollout
 from rampmerge.rl.models import ACTION_KEY, LOG_PROB_KEY, OBS_KEY, NetworkConfig
-from rampmerge.rl.ppo import Rollout, _EnvCursor
 from rampmerge.rl.protocol import OUTCOMES
 
 #: The env's float64 observation (``observation`` is its float32 cast, the actor's input).
@@ -62,9 +62,9 @@ _NO_OUTCOME = -1
 
 
 class SlotEnv(EnvBase):
-    """An :class:`_EnvCursor` as a TorchRL env with batch ``[n_slots]`` (see the module docstring)."""
+    """An :class:`EnvCursor` as a TorchRL env with batch ``[n_slots]`` (see the module docstring)."""
 
-    def __init__(self, cursor: _EnvCursor, network: NetworkConfig | None = None) -> None:
+    def __init__(self, cursor: EnvCursor, network: NetworkConfig | None = None) -> None:
         """``network``: the actor's configuration, whose action bounds (m/s^2, rad) the action spec carries."""
         s = cursor.env.n_slots
         super().__init__(device="cpu", batch_size=torch.Size([s]))
@@ -174,7 +174,7 @@ class SlotEnv(EnvBase):
 
 
 def run_collector(
-    actor: torch.nn.Module, cursor: _EnvCursor, frames: int, network: NetworkConfig | None = None
+    actor: torch.nn.Module, cursor: EnvCursor, frames: int, network: NetworkConfig | None = None
 ) -> TensorDictBase:
     """The collector's batches until ``frames`` valid transitions, concatenated: a TensorDict [S, T]."""
     if frames < 1:
@@ -238,7 +238,7 @@ def rollout_from_data(data: TensorDictBase, wall_s: float = 0.0) -> Rollout:
 
 
 def collect_with_collector(
-    actor: torch.nn.Module, cursor: _EnvCursor, frames: int, network: NetworkConfig | None = None
+    actor: torch.nn.Module, cursor: EnvCursor, frames: int, network: NetworkConfig | None = None
 ) -> Rollout:
     """:func:`~rampmerge.rl.ppo.collect` through a TorchRL collector: the same Rollout and cursor state."""
     start = time.perf_counter()

@@ -6,10 +6,11 @@ parallel while the parent evaluates the actor). Slots are concatenated: worker w
 [w S, (w + 1) S). Each worker resets its own episodes when they end (autoreset), so ``episode_over`` is
 never set; per-vehicle transitions are unaffected (slot semantics are per vehicle).
 
-Seeds: ``reset(seed)`` gives worker w the stream ``SeedSequence([seed, w])``; its k-th episode has root seed
-``TRAINING_SEED_BASE + SeedSequence([seed, w, k]).generate_state(1)``. All training episode seeds are thus
->= 2**40, and the evaluation seeds (``rampmerge evaluate``: 1_000_000 + i) are below it: disjoint by
-construction. The single-process path (``workers = 1``) uses the same seed mapping.
+Seeds: after ``reset(seed)``, worker w's k-th episode has root seed
+:func:`rampmerge.seeding.worker_episode_seed` ``(seed, w, k)`` = ``TRAINING_SEED_BASE + SeedSequence([seed, w,
+k]).generate_state(1)``. All training episode seeds are thus >= 2**40, and the evaluation seeds (``rampmerge
+evaluate``: 1_000_000 + i) are below it: disjoint by construction. The single-process path (``workers = 1``)
+uses the same seed mapping.
 """
 
 from __future__ import annotations
@@ -22,17 +23,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rampmerge.rl.protocol import StepResult
-
-#: Every training episode's root seed is at least this (evaluation seeds stay below it).
-TRAINING_SEED_BASE = 2**40
-
-
-def episode_seed(seed: int, worker: int, k: int) -> int:
-    return TRAINING_SEED_BASE + int(np.random.SeedSequence([seed, worker, k]).generate_state(1)[0])
+from rampmerge.seeding import worker_episode_seed
 
 
 class _AutoReset:
-    """One env that resets itself with :func:`episode_seed` when its episode ends."""
+    """One env that resets itself with :func:`~rampmerge.seeding.worker_episode_seed` when its episode ends."""
 
     def __init__(self, env: Any, worker: int) -> None:
         self.env = env
@@ -44,13 +39,13 @@ class _AutoReset:
 
     def reset(self, seed: int) -> tuple[NDArray, NDArray]:
         self.seed, self.k = seed, 0
-        return self.env.reset(episode_seed(seed, self.worker, 0))
+        return self.env.reset(worker_episode_seed(seed, self.worker, 0))
 
     def step(self, actions: NDArray) -> StepResult:
         res = self.env.step(actions)
         if res.episode_over:
             self.k += 1
-            obs, valid = self.env.reset(episode_seed(self.seed, self.worker, self.k))
+            obs, valid = self.env.reset(worker_episode_seed(self.seed, self.worker, self.k))
             res = StepResult(
                 res.next_obs, res.reward, res.terminated, res.truncated, res.outcome, obs, valid, False, res.terms
             )

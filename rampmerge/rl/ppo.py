@@ -16,7 +16,7 @@ import csv
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +29,8 @@ from torchrl.objectives import ClipPPOLoss
 
 from rampmerge.config_io import require
 from rampmerge.rl.advantage import compute_advantages, flatten_valid, make_gae
+from rampmerge.rl.collector import collect_with_collector
+from rampmerge.rl.cursor import EnvCursor, Rollout
 from rampmerge.rl.models import LOG_PROB_KEY, OBS_KEY, NetworkConfig, build_actor, build_critic
 from rampmerge.rl.protocol import MergeEnv
 
@@ -77,7 +79,7 @@ class PPOConfig:
     iterations: int = 100
     """Updates per training run."""
     seed: int = 0
-    """Root seed: torch's generator and the environment's episode seeds derive from it."""
+    """Root seed: torch's generator and the environment's episode seeds derive from it (see rampmerge.seeding)."""
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
@@ -95,40 +97,8 @@ class PPOConfig:
         require(self.collector in ("slots", "torchrl"), "ppo.collector", self.collector, "slots or torchrl")
 
 
-@dataclass
-class Rollout:
-    """Slot-major arrays of one collection ([T, S, ...]) and the per-vehicle outcomes that finished in it."""
-
-    arrays: dict[str, np.ndarray]
-    valid: np.ndarray
-    episode_returns: list[float]
-    outcomes: list[str]
-    env_steps: int
-    wall_s: float
-
-
-class _EnvCursor:
-    """The environment plus where its episode stream stands (so a run can resume)."""
-
-    def __init__(self, env: MergeEnv, seed: int, episode: int = 0) -> None:
-        self.env = env
-        self.seed = seed
-        self.episode = episode
-        self.obs, self.valid = env.reset(self.episode_seed())
-        self.returns = np.zeros(env.n_slots)
-
-    def episode_seed(self) -> int:
-        # Distinct, reproducible episode seeds from the root seed (never the held-out evaluation seeds).
-        return int(np.random.SeedSequence([self.seed, self.episode]).generate_state(1)[0])
-
-    def next_episode(self) -> None:
-        self.episode += 1
-        self.obs, self.valid = self.env.reset(self.episode_seed())
-        self.returns[:] = 0.0
-
-
 @torch.no_grad()
-def collect(actor: torch.nn.Module, cursor: _EnvCursor, frames: int) -> Rollout:
+def collect(actor: torch.nn.Module, cursor: EnvCursor, frames: int) -> Rollout:
     """Run the stochastic policy until ``frames`` valid transitions are collected."""
     env = cursor.env
     keys = ("observation", "action", "sample_log_prob", "reward", "next_observation", "terminated", "truncated")
@@ -181,7 +151,7 @@ class PPOTrainer:
         exported actor must carry)."""
         self.cfg = cfg
         self.metadata = dict(metadata or {})
-        torch.manual_seed(cfg.seed)
+        torch.manual_seed(cfg.seed)  # the torch entry of rampmerge.seeding's table
         self.actor = build_actor(cfg.network)
         self.critic = build_critic(cfg.network)
         self.gae = make_gae(self.critic, cfg.gamma, cfg.gae_lambda)
@@ -208,7 +178,7 @@ class PPOTrainer:
         self.optim = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
         self.iteration = 0
         self.env_steps = 0
-        self.cursor = _EnvCursor(env, cfg.seed)
+        self.cursor = EnvCursor(env, cfg.seed)
 
     def learning_rate(self) -> float:
         """The learning rate of the next update (see ``PPOConfig.lr_schedule``)."""
@@ -262,8 +232,6 @@ class PPOTrainer:
         for group in self.optim.param_groups:
             group["lr"] = self.learning_rate()
         if self.cfg.collector == "torchrl":
-            from rampmerge.rl.collector import collect_with_collector  # it imports this module
-
             rollout = collect_with_collector(self.actor, self.cursor, self.cfg.frames_per_batch, self.cfg.network)
         else:
             rollout = collect(self.actor, self.cursor, self.cfg.frames_per_batch)
@@ -359,8 +327,3 @@ def train(
         if on_iteration is not None:
             on_iteration(row)
     return trainer
-
-
-def config_dict(cfg: PPOConfig) -> dict[str, object]:
-    """Plain dict of the hyperparameters (for the resolved-config sidecar)."""
-    return asdict(cfg)

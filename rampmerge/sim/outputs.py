@@ -1,4 +1,4 @@
-"""Write a run's tables into the folder it is given. Every file is written atomically (temp + rename).
+"""Write a run's tables into the folder it is given. Every file is written atomically (:mod:`rampmerge.atomic`).
 
 ``summary.csv`` is written last, so its presence marks a finished run (the batch runner relies on it).
 No timestamps go into any file: the same seed gives the same bytes.
@@ -7,9 +7,7 @@ No timestamps go into any file: the same seed gives the same bytes.
 from __future__ import annotations
 
 import json
-import os
 import platform
-import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -17,24 +15,16 @@ from typing import Any
 import pandas as pd
 import tomli_w
 
+from rampmerge.atomic import write_text_atomic
+
 FLOAT_FORMAT = "%.6f"
 
-
-def atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600; results are meant to be shared
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+atomic_write_text = write_text_atomic
+"""The old name, still imported by ``rampmerge.sweep``; new code imports :func:`rampmerge.atomic.write_text_atomic`."""
 
 
 def write_csv(path: Path, frame: pd.DataFrame) -> None:
-    atomic_write_text(path, frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n"))
+    write_text_atomic(path, frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n"))
 
 
 def table(rows: Iterable[tuple], columns: tuple[str, ...]) -> pd.DataFrame:
@@ -42,7 +32,7 @@ def table(rows: Iterable[tuple], columns: tuple[str, ...]) -> pd.DataFrame:
 
 
 def write_toml(path: Path, data: Mapping[str, Any]) -> None:
-    atomic_write_text(path, tomli_w.dumps(dict(data)))
+    write_text_atomic(path, tomli_w.dumps(dict(data)))
 
 
 def versions() -> dict[str, str]:
@@ -58,4 +48,4 @@ def versions() -> dict[str, str]:
 
 
 def write_manifest(path: Path, manifest: Mapping[str, Any]) -> None:
-    atomic_write_text(path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    write_text_atomic(path, json.dumps(manifest, indent=2, sort_keys=True) + "\n")

@@ -30,6 +30,7 @@ import numpy as np
 
 from rampmerge.config import ExperimentConfig
 from rampmerge.nets.frame import NetFrame
+from rampmerge.seeding import V2X_ENGINE, V2X_INTERFERERS, V2X_PHASES, child_seed
 from rampmerge.sim.belief_metrics import BeliefSamples
 from rampmerge.sim.beliefs import Belief, BeliefSet
 from rampmerge.sim.session import VehicleState
@@ -39,14 +40,6 @@ from rampmerge.v2x.sidelink import SidelinkEngine
 
 ROAD_CODE = {name: code for code, name in enumerate(ROAD_NAMES)}
 INTERFERER_PREFIX = "interferer."
-
-_STREAM_ENGINE, _STREAM_PHASES, _STREAM_INTERFERERS = 0, 1, 2
-
-
-def child_seed(parent: np.random.SeedSequence, index: int) -> np.random.SeedSequence:
-    """A fixed child of ``parent`` (unlike ``spawn``, calling it twice gives the same stream)."""
-    return np.random.SeedSequence(parent.entropy, spawn_key=(*parent.spawn_key, index))
-
 
 def dead_reckon(
     x_m: np.ndarray, y_m: np.ndarray, speed_mps: np.ndarray, heading_rad: np.ndarray, aoi_ms: np.ndarray
@@ -67,8 +60,8 @@ class V2XBeliefs:
         self._frame = frame
         self._log = log
         self._correct = self._cfg.correction == "dead-reckoning"
-        self._engine = SidelinkEngine(config.sidelink(), child_seed(v2x_seed, _STREAM_ENGINE))
-        self._phase_rng = np.random.default_rng(child_seed(v2x_seed, _STREAM_PHASES))
+        self._engine = SidelinkEngine(config.sidelink(), child_seed(v2x_seed, V2X_ENGINE))
+        self._phase_rng = np.random.default_rng(child_seed(v2x_seed, V2X_PHASES))
         self._phase_ms: dict[str, int] = {}
         ramp = frame.lanes[frame.ramp_lane_ids[0]]
         direction = np.subtract(ramp.end_xy, ramp.start_xy)
@@ -85,7 +78,7 @@ class V2XBeliefs:
             (self._cfg.interferer_speed_min_mps, self._cfg.interferer_speed_max_mps),
             self._cfg.interferer_turn_mean_s,
             horizon_s,
-            np.random.default_rng(child_seed(v2x_seed, _STREAM_INTERFERERS)),
+            np.random.default_rng(child_seed(v2x_seed, V2X_INTERFERERS)),
         )
         self._interferer_ids = tuple(f"{INTERFERER_PREFIX}{k}" for k in range(self._cfg.interferers))
         for vid in self._interferer_ids:

@@ -8,10 +8,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
+
+from rampmerge.atomic import write_text_atomic
 
 logger = logging.getLogger(__name__)
 
@@ -85,19 +85,6 @@ def _build_pdr(args: argparse.Namespace):
     return highway, sidelink
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write via a temporary file in the same folder and os.replace, so readers never see a partial file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def csv_text(columns: dict[str, Any], formats: dict[str, str] | None = None) -> str:
     """Deterministic CSV text from equal-length columns (floats with repr-stable formatting)."""
     names = list(columns)
@@ -125,6 +112,7 @@ def run_pdr(args: argparse.Namespace) -> int:
     import numpy as np
 
     from rampmerge.config_io import to_mapping
+    from rampmerge.seeding import pdr_streams
     from rampmerge.v2x.highway import Highway
     from rampmerge.v2x.metrics import PdrAccumulator
     from rampmerge.v2x.sidelink import SidelinkEngine
@@ -135,8 +123,7 @@ def run_pdr(args: argparse.Namespace) -> int:
         from rampmerge.errors import ConfigError
 
         raise ConfigError("--out", str(out), "a folder (it exists and is a file)")
-    root = np.random.SeedSequence(args.seed)
-    mobility_seed, engine_seed = root.spawn(2)
+    mobility_seed, engine_seed = pdr_streams(args.seed)
     highway = Highway(highway_cfg, np.random.default_rng(mobility_seed))
     warmup_ms = round(args.warmup * 1000)
     end_ms = warmup_ms + round(args.duration * 1000)

@@ -1,7 +1,7 @@
 """Subframe / subchannel indexing.
 
-Time is an absolute subframe index (1 subframe = 1 ms). SFN (frame, subframe) numbers are derived only for display
-or an SCI encoder: reservation arithmetic modulo 10240 would be wrong because 10240 is not a multiple of every RRI.
+Time is an absolute subframe index (1 subframe = 1 ms), never SFN (frame, subframe) numbers: reservation arithmetic
+modulo 10240 would be wrong because 10240 is not a multiple of every RRI.
 """
 
 from __future__ import annotations
@@ -11,15 +11,6 @@ import functools
 import numpy as np
 
 from rampmerge.v2x.config import MacConfig
-
-SFN_FRAMES = 1024
-SUBFRAMES_PER_FRAME = 10
-
-
-def sfn(subframe: int | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(frame number in [0, 1023], subframe number in [0, 9]) of absolute subframe indices."""
-    s = np.asarray(subframe, dtype=np.int64)
-    return (s // SUBFRAMES_PER_FRAME) % SFN_FRAMES, s % SUBFRAMES_PER_FRAME
 
 
 def reselection_counter_range(rri_ms: int) -> tuple[int, int]:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rampmerge.errors import ConfigError
+from rampmerge.seeding import SIDELINK_CHANNEL, SIDELINK_MAC, shadow_seed, vehicle_seed
 from rampmerge.v2x.beliefs import DELIVERY_COLUMNS, DeliveryBatch, VehicleStates
 from rampmerge.v2x.bler import resolve_bler_table
 from rampmerge.v2x.channel import (
@@ -50,9 +51,6 @@ StateFn = Callable[[np.ndarray], VehicleStates]
 """state_fn(subframes) -> VehicleStates shaped (len(subframes), len(engine.active_ids)), columns in active_ids order."""
 
 RING_MS = 1024  # > sensing window + T1, see _history
-_PURPOSE_MAC = 0
-_PURPOSE_CHANNEL = 1
-_PURPOSE_SHADOWING = 2
 
 CAUSE_DELIVERED = 0
 CAUSE_HALF_DUPLEX = 1
@@ -110,7 +108,7 @@ class SidelinkEngine:
         self._bler = resolve_bler_table(config.reception.bler_table, config.reception.pssch_rbs)
         self._noise_dbm = noise_dbm(config.channel, config.reception.rbs_per_subchannel)
         self._noise_mw = 10.0 ** (self._noise_dbm / 10.0)
-        self._shadow_key = key_from(np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, 1 << 30)))
+        self._shadow_key = key_from(shadow_seed(seed))
         self._counter_lo, self._counter_hi = reselection_counter_range(config.mac.rri_ms)
         self._now = int(start_subframe)
         self._reception_observer = reception_observer
@@ -176,9 +174,9 @@ class SidelinkEngine:
             rsrp[:, :n] = self._rsrp[:, :n]
         self._rec, self._rsrp, self._rec_cap = rec, rsrp, cap
 
-    def add_vehicle(self, vehicle_id: Hashable, first_generation_offset_ms: int | None = None) -> None:
-        """Vehicle joins at the current subframe; its first packet is generated ``offset`` ms later (random phase
-        in [0, RRI) from its own MAC stream when None) and triggers its first selection."""
+    def add_vehicle(self, vehicle_id: Hashable) -> None:
+        """Vehicle joins at the current subframe; its first packet is generated at a random phase in [0, RRI) ms
+        (from its own MAC stream) and triggers its first selection."""
         if vehicle_id in self._uid_of and self._v["active"][self._uid_of[vehicle_id]]:
             raise ConfigError("vehicle_id", vehicle_id, "an id not already active in the engine")
         rri = self.config.mac.rri_ms
@@ -187,19 +185,14 @@ class SidelinkEngine:
             self._alloc(2 * self._cap)
         self._ids.append(vehicle_id)
         self._uid_of[vehicle_id] = uid
-        sk = self._seed.spawn_key
-        rng = np.random.default_rng(np.random.SeedSequence(self._seed.entropy, spawn_key=(*sk, uid, _PURPOSE_MAC)))
+        rng = np.random.default_rng(vehicle_seed(self._seed, uid, SIDELINK_MAC))
         self._mac_rng.append(rng)
-        phase = int(rng.integers(rri)) if first_generation_offset_ms is None else int(first_generation_offset_ms)
-        if not 0 <= phase < 10 * rri:
-            raise ConfigError("first_generation_offset_ms", phase, f"an integer in [0, {10 * rri})")
+        phase = int(rng.integers(rri))
         v = self._v
         v["active"][uid] = True
         v["next_gen"][uid] = self._now + phase
         v["resel_gen"][uid] = self._now + phase
-        v["channel_key"][uid] = key_from(
-            np.random.SeedSequence(self._seed.entropy, spawn_key=(*sk, uid, _PURPOSE_CHANNEL))
-        )
+        v["channel_key"][uid] = key_from(vehicle_seed(self._seed, uid, SIDELINK_CHANNEL))
 
     def remove_vehicle(self, vehicle_id: Hashable) -> None:
         """Vehicle leaves now; its queued packet is dropped, deliveries already in flight still arrive."""

@@ -11,6 +11,7 @@ from torchrl.envs.utils import check_env_specs
 
 from rampmerge.rl import ppo
 from rampmerge.rl.collector import SlotEnv, collect_with_collector, rollout_from_data, run_collector
+from rampmerge.rl.cursor import EnvCursor, Rollout
 from rampmerge.rl.kinematic_env import KinematicMergeConfig, KinematicMergeEnv
 from rampmerge.rl.models import NetworkConfig, build_actor
 from rampmerge.rl.parallel_env import _AutoReset
@@ -41,12 +42,12 @@ class CountingEnv:
 
 @dataclass
 class Run:
-    rollouts: list[ppo.Rollout]
+    rollouts: list[Rollout]
     cursors: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]]
     rng: torch.Tensor
     policy_calls: int
     counter: CountingEnv
-    cursor: ppo._EnvCursor
+    cursor: EnvCursor
 
 
 def run(collect_fn, autoreset: bool, calls: int = 2, frames: int = FRAMES) -> Run:
@@ -60,7 +61,7 @@ def run(collect_fn, autoreset: bool, calls: int = 2, frames: int = FRAMES) -> Ru
     # the cursor, which then moves on only by skipping states with no valid slot.
     env = _AutoReset(counter, 0) if autoreset else counter
     torch.manual_seed(TORCH_SEED)
-    cursor = ppo._EnvCursor(env, ENV_SEED)
+    cursor = EnvCursor(env, ENV_SEED)
     rollouts, cursors = [], []
     for _ in range(calls):
         rollouts.append(collect_fn(policy, cursor, frames))
@@ -68,7 +69,7 @@ def run(collect_fn, autoreset: bool, calls: int = 2, frames: int = FRAMES) -> Ru
     return Run(rollouts, cursors, torch.get_rng_state(), len(policy_calls), counter, cursor)
 
 
-def assert_same_rollout(a: ppo.Rollout, b: ppo.Rollout) -> None:
+def assert_same_rollout(a: Rollout, b: Rollout) -> None:
     assert a.arrays.keys() == b.arrays.keys()
     for key in a.arrays:
         assert a.arrays[key].dtype == b.arrays[key].dtype, key
@@ -119,9 +120,9 @@ def test_torchrl_done_exactly_where_a_vehicle_finished():
     torch.manual_seed(0)
     policy = build_actor(NET)
     torch.manual_seed(TORCH_SEED)
-    ref = ppo.collect(policy, ppo._EnvCursor(KinematicMergeEnv(CFG), ENV_SEED), FRAMES)
+    ref = ppo.collect(policy, EnvCursor(KinematicMergeEnv(CFG), ENV_SEED), FRAMES)
     torch.manual_seed(TORCH_SEED)
-    data = run_collector(policy, ppo._EnvCursor(KinematicMergeEnv(CFG), ENV_SEED), FRAMES, NET)
+    data = run_collector(policy, EnvCursor(KinematicMergeEnv(CFG), ENV_SEED), FRAMES, NET)
     assert_same_rollout(ref, rollout_from_data(data))
 
     s, t = data.shape
@@ -155,7 +156,7 @@ def test_torchrl_done_exactly_where_a_vehicle_finished():
 def test_slot_env_specs_match_its_data():
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    check_env_specs(SlotEnv(ppo._EnvCursor(KinematicMergeEnv(CFG), ENV_SEED), NET))
+    check_env_specs(SlotEnv(EnvCursor(KinematicMergeEnv(CFG), ENV_SEED), NET))
 
 
 @pytest.mark.parametrize("autoreset", [False, True], ids=["env", "autoreset"])

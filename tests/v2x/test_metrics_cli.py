@@ -1,4 +1,4 @@
-"""Metrics on hand-computed samples, the belief buffer, the scenario, and the `v2x pdr` command."""
+"""Metrics on hand-computed samples, the scenario, and the `v2x pdr` command."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from rampmerge.errors import ConfigError
-from rampmerge.v2x.beliefs import BeliefBuffer, DeliveryBatch
 from rampmerge.v2x.cli import add_parser
 from rampmerge.v2x.metrics import (
     aoi_over_rate,
@@ -39,30 +38,6 @@ def test_latest_delivery_index_and_link_aoi():
     res = link_average_aoi(g, g + 8, 20, g.size)
     assert res.average_aoi_ms == pytest.approx(18.0)
     assert res.lower_bound_ms == pytest.approx(18.0) and res.independent_loss_ms == pytest.approx(18.0)
-
-
-def test_belief_buffer_keeps_newest_per_pair():
-    uid_of = {"a": 0, "b": 1}
-    batch = DeliveryBatch(
-        receiver_uid=np.array([0, 0, 1]),
-        sender_uid=np.array([1, 1, 0]),
-        generation_ms=np.array([40, 20, 5]),
-        transmission_subframe=np.array([50, 30, 10]),
-        delivery_ms=np.array([54, 34, 14]),
-        x_m=np.array([4.0, 2.0, 0.5]),
-        y_m=np.zeros(3),
-        speed_mps=np.ones(3),
-        heading_rad=np.zeros(3),
-        road=np.array([1, 1, 0]),
-        uid_of=uid_of,
-        ids=["a", "b"],
-    )
-    buf = BeliefBuffer()
-    buf.ingest(batch)
-    p = buf.latest("a", "b")
-    assert p is not None and p.generation_ms == 40 and p.x_m == 4.0 and p.road == "MERGE" and p.delivery_ms == 54
-    assert p.aoi_ms(100) == 60
-    assert buf.latest("b", "b") is None and buf.latest("zz", "a") is None
 
 
 def test_merge_scenario_geometry_and_interferers_stay_in_box():

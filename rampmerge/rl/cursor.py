@@ -1,0 +1,48 @@
+"""What a rollout runs on and what it hands back, shared by both rollout paths.
+
+:class:`EnvCursor` is the environment plus where its episode stream stands; :class:`Rollout` is one collection.
+:func:`rampmerge.rl.ppo.collect` (the slot loop) and :mod:`rampmerge.rl.collector` (TorchRL's ``Collector``)
+both drive a cursor and return a rollout, and the trainer in :mod:`rampmerge.rl.ppo` uses either, so these live
+in their own module that both import (no import circle between the two paths).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rampmerge.rl.protocol import MergeEnv
+from rampmerge.seeding import cursor_episode_seed
+
+
+@dataclass
+class Rollout:
+    """Slot-major arrays of one collection ([T, S, ...]) and the per-vehicle outcomes that finished in it."""
+
+    arrays: dict[str, np.ndarray]
+    valid: np.ndarray
+    episode_returns: list[float]
+    outcomes: list[str]
+    env_steps: int
+    wall_s: float
+
+
+class EnvCursor:
+    """The environment plus where its episode stream stands (so a run can resume from the episode counter)."""
+
+    def __init__(self, env: MergeEnv, seed: int, episode: int = 0) -> None:
+        self.env = env
+        self.seed = seed
+        self.episode = episode
+        self.obs, self.valid = env.reset(self.episode_seed())
+        self.returns = np.zeros(env.n_slots)
+
+    def episode_seed(self) -> int:
+        """The reset seed of the current episode (:func:`rampmerge.seeding.cursor_episode_seed`)."""
+        return cursor_episode_seed(self.seed, self.episode)
+
+    def next_episode(self) -> None:
+        self.episode += 1
+        self.obs, self.valid = self.env.reset(self.episode_seed())
+        self.returns[:] = 0.0
