@@ -13,12 +13,12 @@ Reads ``runs.csv`` of ``experiments/fig_coupled.toml`` (or its quick variant) an
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import pandas as pd
 
+from rampmerge.figures import fail, figure_parser, pyplot, save_png
 from rampmerge.sim.outputs import write_csv
 from rampmerge.stats import describe
 from rampmerge.sweep.paired import paired_differences
@@ -73,11 +73,7 @@ def paired_table(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def plot(table: pd.DataFrame, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     panels = [
         ("throughput_veh_per_h", True, "throughput at O [veh/h] (safety net on)"),
         ("min_ttc_s", True, "min time-to-collision [s] (safety net on)"),
@@ -102,23 +98,16 @@ def plot(table: pd.DataFrame, path: Path) -> None:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
+    save_png(fig, path)
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = figure_parser(__doc__)
     parser.add_argument("sweep_dir", type=Path, help="folder of a finished fig_coupled sweep")
     args = parser.parse_args()
     runs_csv = args.sweep_dir / "runs.csv"
     if not runs_csv.is_file():
-        print(
-            f"error: sweep_dir: {runs_csv} does not exist; allowed: the --out folder of a finished sweep",
-            file=sys.stderr,
-        )
-        return 2
+        return fail(f"sweep_dir: {runs_csv} does not exist; allowed: the --out folder of a finished sweep")
     runs = with_belief_label(pd.read_csv(runs_csv))
     table = cell_table(runs)
     write_csv(args.sweep_dir / "coupled_table.csv", table)

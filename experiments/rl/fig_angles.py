@@ -22,20 +22,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from figlib import (
-    COLORS,
-    CONTROLLERS,
-    LABELS,
-    FigureError,
-    fail,
-    pyplot,
-    read_runs,
-    run_figure_sweep,
-    save_png,
-    sweep_figure_parser,
-)
+from figlib import COLORS, CONTROLLERS, LABELS, read_runs, run_figure_sweep, sweep_figure_parser
 from figlib import takeover_rows as load_takeover
 
+from rampmerge.figures import FigureError, fail, pyplot, save_png
 from rampmerge.sim.outputs import write_csv
 
 QUANTITIES = ("heading_rad", "steering_rad")

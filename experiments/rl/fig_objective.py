@@ -26,19 +26,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from figlib import (
-    COLORS,
-    CONTROLLERS,
-    LABELS,
-    FigureError,
-    fail,
-    pyplot,
-    read_runs,
-    run_figure_sweep,
-    save_png,
-    sweep_figure_parser,
-)
+from figlib import COLORS, CONTROLLERS, LABELS, read_runs, run_figure_sweep, sweep_figure_parser
 
+from rampmerge.figures import FigureError, fail, pyplot, save_png
 from rampmerge.sim.outputs import write_csv
 from rampmerge.stats import describe, wilson
 from rampmerge.sweep.paired import paired_differences

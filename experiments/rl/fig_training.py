@@ -21,14 +21,14 @@ retrained). Writes into ``--out``:
 
 from __future__ import annotations
 
-import argparse
 import subprocess
 import sys
 from pathlib import Path
 
 import pandas as pd
-from figlib import REPO, FigureError, fail, pyplot, save_png
+from figlib import REPO
 
+from rampmerge.figures import FigureError, fail, figure_parser, pyplot, save_png
 from rampmerge.sim.outputs import write_csv
 
 BUDGET = REPO / "experiments" / "rl" / "train_budget.toml"
@@ -109,7 +109,7 @@ def plot(progress: pd.DataFrame, table: pd.DataFrame, title: str, path: Path) ->
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = figure_parser(__doc__)
     parser.add_argument("--out", type=Path, required=True, help="folder for the training runs, tables and PNG")
     parser.add_argument("--quick", action="store_true", help="train_smoke.toml (2 tiny iterations per seed)")
     parser.add_argument("--seeds", default="0,1,2", help="training seeds (default 0,1,2)")

@@ -20,20 +20,9 @@ import sys
 from pathlib import Path
 
 import pandas as pd
-from figlib import (
-    COLORS,
-    CONTROLLERS,
-    LABELS,
-    FigureError,
-    fail,
-    pyplot,
-    read_runs,
-    run_figure_sweep,
-    save_png,
-    sweep_figure_parser,
-    takeover_rows,
-)
+from figlib import COLORS, CONTROLLERS, LABELS, read_runs, run_figure_sweep, sweep_figure_parser, takeover_rows
 
+from rampmerge.figures import FigureError, fail, pyplot, save_png
 from rampmerge.sim.outputs import write_csv
 
 LANE_WIDTH_M = 3.75

@@ -1,17 +1,19 @@
 """Shared helpers of the RL figure scripts (fig_trajectories, fig_angles, fig_objective, fig_training).
 
-Not a package module: the scripts import it as a sibling (``sys.path[0]`` is their folder). It holds what the
-four scripts would otherwise repeat: running a sweep into the ``--out`` folder, reading its runs and their
-trajectories, the per-vehicle outcome of a merging vehicle, and writing a PNG atomically.
+Not a package module: the scripts import it as a sibling (``sys.path[0]`` is their folder). It holds what only
+these four scripts share: running a sweep into the ``--out`` folder, reading its runs and their trajectories, and
+the per-vehicle outcome of a merging vehicle. What every figure script shares (parser, error line, headless
+pyplot, atomic PNG) is in :mod:`rampmerge.figures`, which says why it lives in the package.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import pandas as pd
+
+from rampmerge.figures import FigureError, figure_parser
 
 REPO = Path(__file__).resolve().parents[2]
 EXPERIMENTS = REPO / "experiments"
@@ -21,15 +23,6 @@ LABELS = {"rl": "RL (shipped PPO policy)", "cacc-tp": "CACC-TP"}
 COLORS = {"rl": "tab:red", "cacc-tp": "tab:blue"}
 TAKEOVER_MODES = ("rl", "cacc-tp")
 """``control_mode`` values of trajectories.csv while a merge controller drives (P -> O)."""
-
-
-class FigureError(Exception):
-    """Bad input of a figure script: printed as one ``error:`` line, exit code 2."""
-
-
-def fail(message: str) -> int:
-    print(f"error: {message}", file=sys.stderr)
-    return 2
 
 
 def sweep_file(name: str, quick: bool) -> Path:
@@ -53,7 +46,7 @@ def run_sweep(path: Path, out: Path, jobs: int | None, quiet: bool) -> int:
 
 def sweep_figure_parser(doc: str, quick_help: str) -> argparse.ArgumentParser:
     """The options every sweep-backed figure script shares (--out, --quick, --jobs, --tables-only, --quiet)."""
-    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
+    parser = figure_parser(doc)
     parser.add_argument("--out", type=Path, required=True, help="folder for the sweep, the tables and the PNG")
     parser.add_argument("--quick", action="store_true", help=quick_help)
     parser.add_argument("--jobs", type=int, help="parallel runs (default: the usable cores)")
@@ -143,24 +136,3 @@ def takeover_rows(sweep_dir: Path, runs: pd.DataFrame) -> tuple[pd.DataFrame, pd
         frames.append(taken)
         outcomes.append(out)
     return pd.concat(frames, ignore_index=True), pd.concat(outcomes, ignore_index=True)
-
-
-def save_png(fig, path: Path) -> None:
-    """Write ``fig`` to ``path`` atomically (temporary file + rename) and close it."""
-    import matplotlib.pyplot as plt
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
-
-
-def pyplot():
-    """matplotlib.pyplot on the Agg backend (headless)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt

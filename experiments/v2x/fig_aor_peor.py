@@ -16,9 +16,10 @@ import logging
 import sys
 from pathlib import Path
 
+from rampmerge.atomic import write_text_atomic
 from rampmerge.errors import ConfigError, RampmergeError
 from rampmerge.stats import describe
-from rampmerge.v2x.cli import csv_text, write_text_atomic
+from rampmerge.v2x.cli import csv_text
 from rampmerge.v2x.merge_aoi import AOI_TH_MS, D_M, E_TH_M, aor_column, peor_column
 
 logger = logging.getLogger("fig_aor_peor")

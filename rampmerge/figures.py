@@ -1,0 +1,60 @@
+"""What every figure script (``experiments/*/fig_*.py``) shares: its parser, its error line, headless pyplot, and
+an atomic PNG.
+
+Why it lives in the package: the scripts are run as ``python experiments/<area>/fig_x.py``, so Python puts only
+the script's own folder on ``sys.path``. A shared module under ``experiments/`` would be importable only after each
+script edited ``sys.path`` itself; the package is installed (``make setup``), so it is importable from every
+folder with no path editing. Helpers that only the RL figures share (their sweeps, the takeover rows) stay in
+``experiments/rl/figlib.py``, a sibling of those scripts.
+
+This is a face, like :mod:`rampmerge.cli`: :func:`fail` prints; nothing in the library imports this module.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import sys
+from pathlib import Path
+from typing import Any
+
+from rampmerge.atomic import write_bytes_atomic
+
+EXIT_BAD_INPUT = 2
+"""Exit code of a figure script whose input is wrong (argparse's own code for bad arguments)."""
+
+
+class FigureError(Exception):
+    """Bad input of a figure script: printed as one ``error:`` line, exit code 2."""
+
+
+def fail(message: str) -> int:
+    """Print ``error: message`` to stderr; the exit code to return from ``main``."""
+    print(f"error: {message}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def figure_parser(doc: str) -> argparse.ArgumentParser:
+    """A parser whose description is the first line of the script's docstring."""
+    return argparse.ArgumentParser(description=doc.splitlines()[0])
+
+
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (headless), imported only when a script draws."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_png(fig: Any, path: Path, dpi: int = 120, metadata: dict[str, str | None] | None = None) -> None:
+    """Write ``fig`` to ``path`` as PNG atomically and close it. ``metadata={"Software": None}`` leaves out
+    matplotlib's version, so the bytes do not change with it."""
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=dpi, metadata=metadata)
+    plt.close(fig)
+    write_bytes_atomic(Path(path), buffer.getvalue())
