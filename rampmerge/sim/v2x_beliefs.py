@@ -28,12 +28,12 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from rampmerge.beliefs.provider import ProviderContext
+from rampmerge.beliefs.samples import BeliefSamples
+from rampmerge.beliefs.state import EMPTY, Belief, BeliefSet, VehicleState
 from rampmerge.config import ExperimentConfig
 from rampmerge.nets.frame import NetFrame
 from rampmerge.seeding import V2X_ENGINE, V2X_INTERFERERS, V2X_PHASES, child_seed
-from rampmerge.sim.belief_metrics import BeliefSamples
-from rampmerge.sim.beliefs import Belief, BeliefSet
-from rampmerge.sim.session import VehicleState
 from rampmerge.v2x.beliefs import ROAD_NAMES, DeliveryBatch, VehicleStates
 from rampmerge.v2x.mobility import RandomDirection
 from rampmerge.v2x.sidelink import SidelinkEngine
@@ -41,12 +41,18 @@ from rampmerge.v2x.sidelink import SidelinkEngine
 ROAD_CODE = {name: code for code, name in enumerate(ROAD_NAMES)}
 INTERFERER_PREFIX = "interferer."
 
+
 def dead_reckon(
     x_m: np.ndarray, y_m: np.ndarray, speed_mps: np.ndarray, heading_rad: np.ndarray, aoi_ms: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """The paper's position correction: move the reported position AoI x speed along the reported heading."""
     travelled = speed_mps * aoi_ms / 1000.0
     return x_m + travelled * np.cos(heading_rad), y_m + travelled * np.sin(heading_rad)
+
+
+def v2x_provider(context: ProviderContext) -> V2XBeliefs:
+    """``beliefs.mode = "v2x"``: the MAC scheme and every radio parameter come from ``v2x``."""
+    return V2XBeliefs(context.config, context.seed, context.frame, log=context.log)
 
 
 class V2XBeliefs:
@@ -60,7 +66,7 @@ class V2XBeliefs:
         self._frame = frame
         self._log = log
         self._correct = self._cfg.correction == "dead-reckoning"
-        self._engine = SidelinkEngine(config.sidelink(), child_seed(v2x_seed, V2X_ENGINE))
+        self._engine = SidelinkEngine(config.v2x, child_seed(v2x_seed, V2X_ENGINE))
         self._phase_rng = np.random.default_rng(child_seed(v2x_seed, V2X_PHASES))
         self._phase_ms: dict[str, int] = {}
         ramp = frame.lanes[frame.ramp_lane_ids[0]]
@@ -157,7 +163,7 @@ class V2XBeliefs:
         self._prev, self._prev_ms = truth, now
 
     def beliefs_of(self, observer_id: str) -> BeliefSet:
-        return self._snapshots.get(observer_id, BeliefSet((), ()))
+        return self._snapshots.get(observer_id, EMPTY)
 
     # -- internals -----------------------------------------------------------------------------------------
     def _join(self, vid: str) -> None:
