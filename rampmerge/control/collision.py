@@ -23,7 +23,7 @@ corner with all four of its corners on the road; ``footprint`` catches that, ``c
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -97,38 +97,28 @@ def vehicles_collide(ego_corners: ArrayLike, other_corners: ArrayLike) -> BoolAr
 class RoadArea:
     """Drivable area of the merging area in the paper frame (see the module docstring)."""
 
-    lane_width_m: float = 3.75
-    """R_w (paper: 3.75 m)."""
-    main_lanes: int = 1
-    """Number of main lanes (paper: 1); the acceleration lane adjoins the rightmost one (y = 0)."""
-    merging_length_m: float = 175.0
-    """L_m: P lies at x = -L_m, O (the lane drop) at x = 0 (paper: 175 m)."""
+    geometry: RampGeometry = field(default_factory=RampGeometry)
+    """The ramp: R_w, the number of main lanes (the acceleration lane adjoins the rightmost one, y = 0) and
+    L_m (P lies at x = -L_m, O, the lane drop, at x = 0)."""
     ramp_tail_m: float = 5.0
     """The acceleration lane counts as drivable this far before P (m): the ramp joins there."""
 
     def __post_init__(self) -> None:
-        require(self.lane_width_m > 0, "road.lane_width_m", self.lane_width_m, "> 0")
-        require(self.main_lanes >= 1, "road.main_lanes", self.main_lanes, ">= 1")
-        require(self.merging_length_m > 0, "road.merging_length_m", self.merging_length_m, "> 0")
         require(self.ramp_tail_m >= 0, "road.ramp_tail_m", self.ramp_tail_m, ">= 0")
-
-    @classmethod
-    def from_geometry(cls, geometry: RampGeometry, ramp_tail_m: float = 5.0) -> RoadArea:
-        return cls(geometry.lane_width_m, geometry.main_lanes, geometry.merging_length_m, ramp_tail_m)
 
     @property
     def main_band_m(self) -> tuple[float, float]:
-        w = self.lane_width_m
-        return (-0.5 * w, 0.5 * w + (self.main_lanes - 1) * w)
+        w = self.geometry.lane_width_m
+        return (-0.5 * w, 0.5 * w + (self.geometry.main_lanes - 1) * w)
 
     @property
     def accel_band_m(self) -> tuple[float, float]:
-        w = self.lane_width_m
+        w = self.geometry.lane_width_m
         return (-1.5 * w, -0.5 * w)
 
     @property
     def accel_x_range_m(self) -> tuple[float, float]:
-        return (-self.merging_length_m - self.ramp_tail_m, 0.0)
+        return (self.geometry.x_p_m - self.ramp_tail_m, 0.0)
 
     def points_on_road(self, x_m: ArrayLike, y_m: ArrayLike) -> BoolArray:
         """Whether points lie in the drivable area (boundaries count as on the road)."""

@@ -16,17 +16,19 @@ first. Neighbours are searched among all vehicles passed in (main road and other
 vehicle at the edge of the range at the same speed. dx is clipped to +-range.
 
 Normalisation divides each entry by the constant in :class:`ObservationConfig` (so the merge area maps
-to roughly [-1, 1]); ``normalise=False`` returns physical units.
+to roughly [-1, 1]); x and y are scaled by the ramp's L_m and R_w, read from the config's
+:class:`~rampmerge.nets.geometry.RampGeometry`; ``normalise=False`` returns physical units.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rampmerge.config_io import require
+from rampmerge.nets.geometry import RampGeometry
 
 OBS_DIM = 9
 OBS_NAMES: tuple[str, ...] = ("x", "y_r", "y_f", "v", "phi", "dx_prev", "dv_prev", "dx_foll", "dv_foll")
@@ -36,7 +38,7 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class ObservationConfig:
-    """Neighbour search and normalisation constants of the observation."""
+    """Neighbour search and normalisation constants of the observation, and the ramp it observes."""
 
     wheelbase_m: float = 4.5
     """L in y_f = y_r + L sin(Phi) (paper: the wheelbase, 4.5 m)."""
@@ -45,29 +47,35 @@ class ObservationConfig:
     gap_scale_m: float = 100.0
     """dx / this (m). A policy is trained for one value and carries it in its ``.npz``
     (:mod:`rampmerge.control.policy_numpy`), so the loop feeds it the observation it was trained on."""
-    x_scale_m: float = 175.0
-    """x / L_m: the merging area [-175, 0] m maps to [-1, 0]."""
-    y_scale_m: float = 3.75
-    """y / R_w: the acceleration-lane centre maps to -1, the main-lane centre to 0."""
     speed_scale_mps: float = 25.0
     """v / v_max."""
     heading_scale_rad: float = 0.2617993877991494
     """Phi / 15 degrees."""
     rel_speed_scale_mps: float = 10.0
     """dv / 10 m/s."""
+    geometry: RampGeometry = field(default_factory=RampGeometry)
+    """The ramp: x is divided by its L_m, y by its R_w (:attr:`x_scale_m`, :attr:`y_scale_m`)."""
 
     def __post_init__(self) -> None:
         for name in (
             "wheelbase_m",
             "sensing_range_m",
             "gap_scale_m",
-            "x_scale_m",
-            "y_scale_m",
             "speed_scale_mps",
             "heading_scale_rad",
             "rel_speed_scale_mps",
         ):
             require(getattr(self, name) > 0, f"observation.{name}", getattr(self, name), "> 0")
+
+    @property
+    def x_scale_m(self) -> float:
+        """x / L_m: the merging area [-L_m, 0] maps to [-1, 0]."""
+        return self.geometry.merging_length_m
+
+    @property
+    def y_scale_m(self) -> float:
+        """y / R_w: the acceleration-lane centre maps to -1, the main-lane centre to 0."""
+        return self.geometry.lane_width_m
 
     def scales(self) -> FloatArray:
         """Divisors per observation entry, in :data:`OBS_NAMES` order."""

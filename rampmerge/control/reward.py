@@ -56,6 +56,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rampmerge.config_io import require
+from rampmerge.nets.geometry import RampGeometry
 
 EgoSign = Literal["costs", "as-printed"]
 SuccessAction = Literal["penalty-mean", "penalty-sum", "as-printed"]
@@ -142,15 +143,6 @@ class RewardConfig:
 
 
 @dataclass(frozen=True)
-class RewardGeometry:
-    """The lengths the reward needs (paper frame): L_m, L_a, R_w."""
-
-    merging_length_m: float = 175.0
-    adjusting_length_m: float = 200.0
-    lane_width_m: float = 3.75
-
-
-@dataclass(frozen=True)
 class ActionLimits:
     """[a_min, a_max] (m/s^2) and [delta_min, delta_max] (rad) for F_a (paper: +-3 m/s^2, +-15 degrees)."""
 
@@ -224,7 +216,7 @@ def action_cost(value: float, minimum: float, maximum: float) -> float:
     return value / minimum if value <= 0 else value / maximum
 
 
-def _x_scale_m(cfg: RewardConfig, geo: RewardGeometry) -> float:
+def _x_scale_m(cfg: RewardConfig, geo: RampGeometry) -> float:
     return geo.merging_length_m if cfg.x_scale == "merging" else geo.adjusting_length_m
 
 
@@ -257,10 +249,12 @@ def running_terms(
     leader: Neighbour | None,
     follower: Neighbour | None,
     cfg: RewardConfig,
-    geo: RewardGeometry = RewardGeometry(),
+    geo: RampGeometry,
     limits: ActionLimits = ActionLimits(),
 ) -> Terms:
-    """r3 = r_ego + r_other for one vehicle and step, as weighted named terms (their sum is ``total``)."""
+    """r3 = r_ego + r_other for one vehicle and step, as weighted named terms (their sum is ``total``).
+
+    ``geo`` is the scenario's ramp; the reward reads its L_m, L_a (reading 4) and R_w (R_Y)."""
     scale = _x_scale_m(cfg, geo)
     x_frac = min(abs(x_m / scale), 1.0)
     sign = -1.0 if cfg.ego_sign == "costs" else 1.0  # reading 1

@@ -130,7 +130,7 @@ class MergeTakeover:
         self.policy = policy
         if policy is not None:
             gap_scale_m = policy.observation_gap_scale_m
-        obs = mdp.ObservationConfig(wheelbase_m=self.merge.wheelbase_m)
+        obs = mdp.ObservationConfig(wheelbase_m=self.merge.wheelbase_m, geometry=setup.road.geometry)
         self.observation = obs if gap_scale_m is None else dataclasses.replace(obs, gap_scale_m=gap_scale_m)
         self.active: dict[str, MergeVehicle] = {}
         self.outcomes: dict[str, str] = {}

@@ -9,7 +9,8 @@ changes the steering angle at the rate
 where theta_near, theta_far are the visual angles of the two points relative to the heading. Integrated
 with dT (a discrete step: delta += k_f dtheta_far + k_n dtheta_near + k_I theta_near dT) and clipped to
 +-15 degrees. The points lie on the target lane centre line (:meth:`TwoPointConfig.target_y_m`): the
-acceleration-lane centre (y = -R_w) up to ``lane_change_start_x_m``, a half-cosine blend of
+acceleration-lane centre (y = -R_w of the config's ramp) up to ``lane_change_start_x_m`` (P plus
+``lane_change_start_after_p_m``), a half-cosine blend of
 ``lane_change_length_m`` into the main-lane centre (y = 0), then the main lane. Defaults: the blend starts
 at P and reaches the main lane 60 m later, so the far point sees the main lane from the handover on (the
 paper notes that CACC-TP steers hard at once). The viewpoint is the front axle.
@@ -24,12 +25,13 @@ the road, with the overshoot the paper reports for CACC-TP (see tests/control/te
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rampmerge.config_io import require
+from rampmerge.nets.geometry import RampGeometry
 
 FloatArray = NDArray[np.float64]
 
@@ -52,12 +54,12 @@ class TwoPointConfig:
     """dT of the integration (paper: 0.1 s)."""
     max_steer_deg: float = 15.0
     """|delta| limit (paper: 15 degrees)."""
-    lane_width_m: float = 3.75
-    """R_w: the acceleration-lane centre is at y = -R_w, the main-lane centre at y = 0."""
-    lane_change_start_x_m: float = -175.0
-    """Where the target line leaves the acceleration-lane centre (paper frame x; default P)."""
+    lane_change_start_after_p_m: float = 0.0
+    """Where the target line leaves the acceleration-lane centre, in m downstream of P (negative: before P)."""
     lane_change_length_m: float = 60.0
     """Length of the half-cosine blend into the main-lane centre (m); 0 makes the target a step."""
+    geometry: RampGeometry = field(default_factory=RampGeometry)
+    """The ramp: the acceleration-lane centre is at y = -R_w, the main-lane centre at y = 0, P at x = -L_m."""
 
     def __post_init__(self) -> None:
         require(self.near_distance_m > 0, "two_point.near_distance_m", self.near_distance_m, "> 0")
@@ -73,11 +75,16 @@ class TwoPointConfig:
         require(0 < self.max_steer_deg < 60, "two_point.max_steer_deg", self.max_steer_deg, "0 < deg < 60")
         require(self.lane_change_length_m >= 0, "two_point.lane_change_length_m", self.lane_change_length_m, ">= 0")
 
+    @property
+    def lane_change_start_x_m(self) -> float:
+        """Paper x where the target line leaves the acceleration-lane centre."""
+        return self.geometry.x_p_m + self.lane_change_start_after_p_m
+
     def target_y_m(self, x_m: ArrayLike) -> FloatArray:
         """y of the target lane centre line at x."""
         x = np.asarray(x_m, dtype=np.float64)
         start, length = self.lane_change_start_x_m, self.lane_change_length_m
-        y_accel = -self.lane_width_m
+        y_accel = -self.geometry.lane_width_m
         if length == 0:
             return np.where(x < start, y_accel, 0.0)
         u = np.clip((x - start) / length, 0.0, 1.0)

@@ -17,7 +17,8 @@ from rampmerge.nets.geometry import RampGeometry
 from rampmerge.nets.plainxml import connections_xml, edges_xml, nodes_xml
 from rampmerge.sumo_tools import sumo_binary
 
-#: Options that make the built network a pure function of the plain XML.
+#: Options that make the built network a pure function of the plain XML. No ``--default.lanewidth``: every edge of
+#: the plain XML states its width (the geometry's R_w), so netconvert's default never applies.
 NETCONVERT_OPTIONS = (
     "--offset.disable-normalization",
     "true",
@@ -25,8 +26,6 @@ NETCONVERT_OPTIONS = (
     "true",
     "--junctions.corner-detail",
     "0",
-    "--default.lanewidth",
-    "3.75",
     "--output.street-names",
     "false",
 )

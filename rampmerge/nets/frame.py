@@ -21,6 +21,9 @@ from rampmerge.nets.geometry import MAIN_ADJUST, MAIN_OUT, MERGE_ZONE, RAMP, SUM
 
 REQUIRED_EDGES = (MAIN_ADJUST, MERGE_ZONE, MAIN_OUT, RAMP)
 
+#: Width of a lane whose ``width`` attribute is absent (SUMO's ``SUMO_const_laneWidth``).
+_SUMO_DEFAULT_LANE_WIDTH_M = 3.2
+
 
 def to_paper_xy(sumo_x: float, sumo_y: float) -> tuple[float, float]:
     return sumo_x - SUMO_OFFSET_M[0], sumo_y - SUMO_OFFSET_M[1]
@@ -47,6 +50,8 @@ class LaneInfo:
     road: str
     """The paper's ROAD label: "MERGE" on the merge road before P, "MERGING" on the acceleration lane (from P
     to O, the ramp's junction lane included), "MAIN" on every main-road lane."""
+    width_m: float
+    """Lane width (m); SUMO's default width where the net gives none."""
 
 
 @dataclass(frozen=True)
@@ -88,7 +93,7 @@ def load_frame(net_path: str | Path) -> NetFrame:
         root = etree.parse(str(path), parser).getroot()
     except etree.XMLSyntaxError as exc:
         raise ConfigError("net_file", str(path), f"a well-formed SUMO network ({exc})") from None
-    raw: dict[str, tuple[str, int, float, float, list[tuple[float, float]]]] = {}
+    raw: dict[str, tuple[str, int, float, float, list[tuple[float, float]], float]] = {}
     via_from: dict[str, str] = {}
     for edge in root.iter("edge"):
         edge_id = edge.get("id")
@@ -99,6 +104,7 @@ def load_frame(net_path: str | Path) -> NetFrame:
                 float(lane.get("length")),
                 float(lane.get("speed")),
                 _parse_shape(lane.get("shape")),
+                float(lane.get("width", _SUMO_DEFAULT_LANE_WIDTH_M)),
             )
     for conn in root.iter("connection"):
         if conn.get("via"):
@@ -110,7 +116,7 @@ def load_frame(net_path: str | Path) -> NetFrame:
     ramp_lanes = tuple(sorted(lid for lid, v in raw.items() if v[0] == RAMP))
     ramp_end_x = max(raw[lid][4][-1][0] for lid in ramp_lanes)
     lanes: dict[str, LaneInfo] = {}
-    for lane_id, (edge_id, index, length, speed, shape) in raw.items():
+    for lane_id, (edge_id, index, length, speed, shape, width) in raw.items():
         on_ramp = edge_id == RAMP
         from_edge = via_from.get(lane_id, edge_id)
         if on_ramp:
@@ -120,7 +126,9 @@ def load_frame(net_path: str | Path) -> NetFrame:
             projected_start = shape[0][0]
             on_accel_lane = (edge_id == MERGE_ZONE and index == 0) or from_edge == RAMP
             road = "MERGING" if on_accel_lane else "MAIN"
-        lanes[lane_id] = LaneInfo(lane_id, edge_id, index, length, speed, shape[0], shape[-1], projected_start, road)
+        lanes[lane_id] = LaneInfo(
+            lane_id, edge_id, index, length, speed, shape[0], shape[-1], projected_start, road, width
+        )
     accel = f"{MERGE_ZONE}_0"
     main_in_zone = tuple(sorted(lid for lid, info in lanes.items() if info.edge_id == MERGE_ZONE and info.index > 0))
     return NetFrame(lanes, accel, main_in_zone, lanes[accel].end_xy[0], ramp_lanes)

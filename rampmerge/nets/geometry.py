@@ -1,4 +1,15 @@
-"""The ramp-merge geometry as a typed description, in the paper's frame.
+"""The ramp-merge geometry as a typed description, in the paper's frame: the one scenario description.
+
+:class:`RampGeometry` is the only place that states the scenario's numbers (L_a = 200 m, L_m = 175 m,
+R_w = 3.75 m, the 10 degree ramp, ...). Everything that needs them is built from one instance instead of
+keeping defaults of its own: the net builder (:mod:`rampmerge.nets.plainxml`), the check of a given
+``net_file`` (:mod:`rampmerge.nets.check`), the observation's x and y scales
+(:class:`rampmerge.control.mdp.ObservationConfig`), the drivable area of Hard-C
+(:class:`rampmerge.control.collision.RoadArea`), the reward (:mod:`rampmerge.control.reward`), the two-point
+steering's target line (:class:`rampmerge.control.two_point.TwoPointConfig`), the scripted V2X scenario
+(:class:`rampmerge.v2x.scenarios.MergeScenarioConfig`) and the kinematic test bed
+(:class:`rampmerge.rl.kinematic_env.KinematicMergeConfig`). This module imports nothing but
+:mod:`rampmerge.config_io`, so every layer may depend on it.
 
 Paper frame (the RL reward relies on it): x runs along the main road with x = 0 at point O (end of the
 acceleration lane) and point P (start of the acceleration lane) at x = -L_m; y = 0 on the main-lane

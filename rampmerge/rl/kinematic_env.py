@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from rampmerge.config_io import require
 from rampmerge.control import bicycle, collision, mdp, reward
+from rampmerge.nets.geometry import RampGeometry
 from rampmerge.rl.protocol import StepResult
 
 
@@ -52,10 +53,16 @@ class KinematicMergeConfig:
     episode_s: float = 40.0
     """Episode length (s)."""
     bicycle: bicycle.BicycleConfig = field(default_factory=bicycle.BicycleConfig)
-    road: collision.RoadArea = field(default_factory=collision.RoadArea)
+    geometry: RampGeometry = field(default_factory=RampGeometry)
+    """The ramp: vehicles enter at P on the acceleration-lane centre; the road area, the reward and the
+    observation all read it."""
+    ramp_tail_m: float = collision.RoadArea.ramp_tail_m
+    """The acceleration lane counts as drivable this far before P (m), as in :class:`collision.RoadArea`."""
     road_edge_check: collision.RoadEdgeCheck = "footprint"
     reward: reward.RewardConfig = field(default_factory=reward.RewardConfig)
-    observation: mdp.ObservationConfig = field(default_factory=mdp.ObservationConfig)
+    observation: mdp.ObservationConfig | None = None
+    """None: the observation's defaults on :attr:`geometry`; one given must have that ``geometry`` (the observation
+    scales x and y by the ramp it observes)."""
 
     def __post_init__(self) -> None:
         require(self.n_slots >= 1, "kinematic_env.n_slots", self.n_slots, ">= 1")
@@ -71,6 +78,20 @@ class KinematicMergeConfig:
         require(self.main_gap_min_m > 0, "kinematic_env.main_gap_min_m", self.main_gap_min_m, "> 0")
         require(self.vehicle_timeout_s > 0, "kinematic_env.vehicle_timeout_s", self.vehicle_timeout_s, "> 0")
         require(self.episode_s > 0, "kinematic_env.episode_s", self.episode_s, "> 0")
+        if self.observation is None:
+            # frozen: set once here, so that after construction the observation is never None
+            object.__setattr__(self, "observation", mdp.ObservationConfig(geometry=self.geometry))
+        require(
+            self.observation.geometry == self.geometry,
+            "kinematic_env.observation.geometry",
+            self.observation.geometry,
+            "kinematic_env.geometry (one ramp for the scenario and its observation)",
+        )
+
+    @property
+    def road(self) -> collision.RoadArea:
+        """The drivable area of the Hard-C road-edge check."""
+        return collision.RoadArea(self.geometry, self.ramp_tail_m)
 
 
 class KinematicMergeEnv:
@@ -82,7 +103,7 @@ class KinematicMergeEnv:
         self.config = config or KinematicMergeConfig()
         self.n_slots = self.config.n_slots
         c = self.config
-        self._geo = reward.RewardGeometry(c.road.merging_length_m, 200.0, c.road.lane_width_m)
+        self._road = c.road
         self._limits = reward.ActionLimits(
             c.bicycle.min_accel_mps2, c.bicycle.max_accel_mps2, -c.bicycle.max_steer_rad, c.bicycle.max_steer_rad
         )
@@ -119,8 +140,8 @@ class KinematicMergeEnv:
             speed = float(self._rng.uniform(c.initial_speed_min_mps, c.initial_speed_max_mps))
             st = self._state
             for arr, value in (
-                (st.x_m, -c.road.merging_length_m),
-                (st.y_m, -c.road.lane_width_m),
+                (st.x_m, c.geometry.x_p_m),
+                (st.y_m, -c.geometry.lane_width_m),
                 (st.speed_mps, speed),
                 (st.heading_rad, 0.0),
                 (st.steer_rad, 0.0),
@@ -181,7 +202,7 @@ class KinematicMergeEnv:
         # Hard-C checks on the post-step poses.
         ego_corners = self._corners(new.x_m, new.y_m, new.heading_rad)
         main_corners = self._corners(self._main_x, np.zeros_like(self._main_x), np.zeros_like(self._main_x))
-        off_road = collision.road_edge_violation(ego_corners, c.road, c.road_edge_check) & acting
+        off_road = collision.road_edge_violation(ego_corners, self._road, c.road_edge_check) & acting
         collided = np.zeros(s, dtype=bool)
         for i in np.nonzero(acting)[0]:
             others = [main_corners]
@@ -235,7 +256,7 @@ class KinematicMergeEnv:
                     leader=neighbour(int(nb.leader[i])),
                     follower=neighbour(int(nb.follower[i])),
                     cfg=c.reward,
-                    geo=self._geo,
+                    geo=c.geometry,
                     limits=self._limits,
                 )
                 if truncated[i]:

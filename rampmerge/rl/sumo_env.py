@@ -75,7 +75,7 @@ class SumoMergeEnv:
         self.n_slots = self.env_config.n_slots
         self._net = resolve_net(self.config)
         g, m = self.config.geometry, self.config.merge
-        self._geo = reward.RewardGeometry(g.merging_length_m, g.adjusting_length_m, g.lane_width_m)
+        self._geo = g  # the reward reads L_m, L_a and R_w from the scenario's one ramp description
         steer = np.radians(m.max_steer_deg)
         v = self.config.vehicle
         self._limits = reward.ActionLimits(-v.decel_mps2, v.accel_mps2, -steer, steer)

@@ -40,6 +40,7 @@ from rampmerge.control.takeover import (
     MergeVehicle,
 )
 from rampmerge.nets.build import net_for
+from rampmerge.nets.check import check_net_matches
 from rampmerge.nets.frame import NetFrame, load_frame
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
 from rampmerge.seeding import RunSeeds
@@ -95,9 +96,15 @@ class EpisodeResult:
 
 
 def resolve_net(config: ExperimentConfig) -> Path:
-    """The network of a config: its ``net_file`` if given, else the geometry's net (built if missing)."""
+    """The network of a config: its ``net_file`` if given, else the geometry's net (built if missing).
+
+    A ``net_file`` must match ``config.geometry`` (lanes, widths, lengths, the merge point; see
+    :mod:`rampmerge.nets.check`), else a :class:`~rampmerge.errors.ConfigError` on ``net_file``: the metrics and
+    the controllers read the geometry, SUMO drives on the net."""
     if config.net_file is not None:
-        return Path(config.net_file)
+        path = Path(config.net_file)
+        check_net_matches(load_frame(path), config.geometry, path)
+        return path
     return net_for(config.geometry)
 
 

@@ -57,9 +57,8 @@ def two_point_config(config: ExperimentConfig) -> two_point.TwoPointConfig:
         k_integral=m.k_integral,
         step_s=config.sim.step_length_s,
         max_steer_deg=m.max_steer_deg,
-        lane_width_m=g.lane_width_m,
-        lane_change_start_x_m=g.x_p_m,
         lane_change_length_m=m.lane_change_length_m,
+        geometry=g,
     )
 
 
@@ -68,7 +67,7 @@ def takeover_setup(config: ExperimentConfig) -> TakeoverSetup:
         merge=config.merge,
         bicycle=bicycle_config(config),
         two_point=two_point_config(config),
-        road=collision.RoadArea.from_geometry(config.geometry, config.merge.ramp_tail_m),
+        road=collision.RoadArea(config.geometry, config.merge.ramp_tail_m),
     )
 
 

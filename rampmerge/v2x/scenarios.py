@@ -2,34 +2,35 @@
 
 Paper frame: x along the main road, O (end of the acceleration lane) at x = 0, P at x = -L_m, the adjusting area is
 x in [-L_m - L_a, -L_m]. Main lane centre y = 0. The merge road crosses the adjusting area as a straight ramp at
-``ramp_angle_deg`` and reaches y = -lane_width at P. Scenario vehicles arrive as a spatial Poisson process
-(density U(rho_min, rho_max) per road and seed), keep a constant speed U(v - dv, v + dv), transmit from
-``lead_in_m`` before the area until they leave it at P, and are observed (as observers and targets) inside it.
-Interference vehicles move by a random-direction model in a box around the area, reflecting at its edges.
+``ramp_angle_deg`` and reaches y = -lane_width at P. L_a, L_m, R_w and the angle come from the config's
+:class:`~rampmerge.nets.geometry.RampGeometry`, the one description of the ramp; its other fields (main lanes,
+upstream and downstream lengths, speed limit) do not enter this scripted scenario. Scenario vehicles arrive as a
+spatial Poisson process (density U(rho_min, rho_max) per road and seed), keep a constant speed U(v - dv, v + dv),
+transmit from ``lead_in_m`` before the area until they leave it at P, and are observed (as observers and targets)
+inside it. Interference vehicles move by a random-direction model in a box around the area, reflecting at its edges.
 Positions are frozen during the MAC warm-up ("vehicles communicate for a certain duration before the movement").
+
+The scripted scenario's reading of L_a: the adjusting area spans L_a *in x* on both roads, so the ramp is
+L_a / cos(angle) long along itself (203.1 m at 10 degrees). The SUMO net reads L_a along each road (its ramp is
+L_a long, :meth:`RampGeometry.ramp_start_xy`). The recorded V2X regression digests pin this reading.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from rampmerge.config_io import require
+from rampmerge.nets.geometry import RampGeometry
 from rampmerge.v2x.beliefs import VehicleStates
 from rampmerge.v2x.mobility import RandomDirection
 
 
 @dataclass(frozen=True)
 class MergeScenarioConfig:
-    adjusting_length_m: float = 200.0
-    """L_a [m]. Paper: 200."""
-    merging_length_m: float = 175.0
-    """L_m [m]. Paper: 175."""
-    lane_width_m: float = 3.75
-    """R_w [m]. Paper: 3.75."""
-    ramp_angle_deg: float = 10.0
-    """Angle of the merge road to the main road inside the adjusting area [deg] (not in the paper)."""
+    geometry: RampGeometry = field(default_factory=RampGeometry)
+    """The ramp: L_a, L_m, R_w and the merge road's angle (read as in the module docstring)."""
     density_min_veh_per_km: float = 28.0
     density_max_veh_per_km: float = 35.0
     speed_mean_mps: float = 15.0
@@ -45,11 +46,8 @@ class MergeScenarioConfig:
     """Interferer box: the adjusting area's x span and the roads' y span, widened by this [m]."""
     warmup_s: float = 2.0
     duration_s: float = 40.0
-    control_period_ms: int = 100
 
     def __post_init__(self) -> None:
-        require(self.adjusting_length_m > 0, "adjusting_length_m", self.adjusting_length_m, "a positive length")
-        require(0 <= self.ramp_angle_deg < 60, "ramp_angle_deg", self.ramp_angle_deg, "an angle in [0, 60)")
         require(
             0 < self.density_min_veh_per_km <= self.density_max_veh_per_km <= 200,
             "density_min_veh_per_km",
@@ -68,7 +66,8 @@ class MergeScenarioConfig:
 
     @property
     def area_start_x_m(self) -> float:
-        return -self.merging_length_m - self.adjusting_length_m
+        """x where the adjusting area begins on both roads: L_a before P."""
+        return -self.geometry.merging_length_m - self.geometry.adjusting_length_m
 
 
 class MergeScenario:
@@ -76,13 +75,14 @@ class MergeScenario:
 
     def __init__(self, cfg: MergeScenarioConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg
-        th = np.deg2rad(cfg.ramp_angle_deg)
-        self._ramp_len = cfg.adjusting_length_m / np.cos(th)
+        g = cfg.geometry
+        th = np.deg2rad(g.ramp_angle_deg)
+        self._ramp_len = g.adjusting_length_m / np.cos(th)  # the ramp spans L_a in x (module docstring)
         self._cos, self._sin = np.cos(th), np.sin(th)
         total_s = cfg.duration_s
         road, sigma0, speed = [], [], []
         v_max = cfg.speed_mean_mps + cfg.speed_spread_mps
-        for r, length in ((0, cfg.adjusting_length_m), (1, self._ramp_len)):
+        for r, length in ((0, g.adjusting_length_m), (1, self._ramp_len)):
             rho = rng.uniform(cfg.density_min_veh_per_km, cfg.density_max_veh_per_km) / 1000.0
             lo = -cfg.lead_in_m - v_max * total_s - 10.0
             n = rng.poisson(rho * (length - lo))
@@ -92,7 +92,7 @@ class MergeScenario:
         self.road = np.concatenate(road)
         self.sigma0_m = np.concatenate(sigma0)
         self.speed_mps = np.concatenate(speed)
-        self.length_m = np.where(self.road == 0, cfg.adjusting_length_m, self._ramp_len)
+        self.length_m = np.where(self.road == 0, g.adjusting_length_m, self._ramp_len)
         self.ids = tuple(f"s{r}_{k}" for k, r in enumerate(self.road))
         self.n_scenario = len(self.ids)
         self._init_interferers(rng)
@@ -100,9 +100,9 @@ class MergeScenario:
         self.index = {vid: i for i, vid in enumerate(self.ids + self.interferer_ids)}
 
     def _init_interferers(self, rng: np.random.Generator) -> None:
-        cfg = self.cfg
-        x0, x1 = cfg.area_start_x_m - cfg.box_margin_m, -cfg.merging_length_m + cfg.box_margin_m
-        y0 = -cfg.lane_width_m - self._ramp_len * self._sin - cfg.box_margin_m
+        cfg, g = self.cfg, self.cfg.geometry
+        x0, x1 = cfg.area_start_x_m - cfg.box_margin_m, -g.merging_length_m + cfg.box_margin_m
+        y0 = -g.lane_width_m - self._ramp_len * self._sin - cfg.box_margin_m
         y1 = cfg.box_margin_m
         self.box = (x0, x1, y0, y1)
         self._interferers = RandomDirection(
@@ -124,7 +124,7 @@ class MergeScenario:
     def _road_xy(self, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x_main = self.cfg.area_start_x_m + sigma
         x_ramp = self.cfg.area_start_x_m + sigma * self._cos
-        y_ramp = -self.cfg.lane_width_m - (self._ramp_len - sigma) * self._sin
+        y_ramp = -self.cfg.geometry.lane_width_m - (self._ramp_len - sigma) * self._sin
         main = self.road[None, :] == 0
         return np.where(main, x_main, x_ramp), np.where(main, 0.0, y_ramp)
 
@@ -164,7 +164,7 @@ class MergeScenario:
                 x[:, is_scn], y[:, is_scn] = sx[:, scn], sy[:, scn]
                 moving = (self.scenario_time_s(subframes) > 0)[:, None]
                 v[:, is_scn] = np.where(moving, self.speed_mps[scn][None, :], 0.0)
-                h[:, is_scn] = np.where(self.road[scn] == 0, 0.0, np.deg2rad(self.cfg.ramp_angle_deg))[None, :]
+                h[:, is_scn] = np.where(self.road[scn] == 0, 0.0, np.deg2rad(self.cfg.geometry.ramp_angle_deg))[None, :]
                 road[:, is_scn] = self.road[scn][None, :]
             if itf.size:
                 ix, iy, ih = self.interferer_xy(subframes)

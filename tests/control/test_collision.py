@@ -10,6 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from rampmerge.control.collision import RoadArea, box_corners, polygons_overlap, road_edge_violation, vehicles_collide
+from rampmerge.nets.geometry import RampGeometry
 
 ROAD = RoadArea()
 
@@ -96,9 +97,19 @@ def test_road_edges_by_hand(check):
 
 
 def test_two_main_lanes_widen_the_band():
-    two = RoadArea(main_lanes=2)
+    two = RoadArea(RampGeometry(main_lanes=2))
     assert not bool(road_edge_violation(box(-50.0, 3.75), two))
     assert bool(road_edge_violation(box(-50.0, 3.75), ROAD))
+
+
+def test_road_area_reads_the_ramp_description():
+    # L_m = 150 m: P at -150, the acceleration lane drivable from -155 (5 m tail); R_w = 3 m: its centre at -3
+    short = RoadArea(RampGeometry(merging_length_m=150.0, lane_width_m=3.0))
+    assert short.accel_x_range_m == (-155.0, 0.0)
+    assert short.main_band_m == (-1.5, 1.5) and short.accel_band_m == (-4.5, -1.5)
+    assert not bool(road_edge_violation(box(-150.0, -3.0, width=1.8), short))
+    assert bool(road_edge_violation(box(-160.0, -3.0, width=1.8), short))  # before P and its tail
+    assert not bool(road_edge_violation(box(-160.0, -3.75), ROAD))  # the same place is road at L_m = 175 m
 
 
 def test_footprint_catches_the_lane_drop_corner_cut():

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from rampmerge.control.mdp import OBS_DIM, Kinematics, ObservationConfig, build_observation, find_neighbours
+from rampmerge.nets.geometry import RampGeometry
 
 CFG = ObservationConfig()
 
@@ -51,3 +52,14 @@ def test_many_egos_vectorised():
     assert nb.leader.tolist() == [1, 2, -1]
     assert nb.follower.tolist() == [-1, 0, 1]
     assert obs[:, 5].tolist() == pytest.approx([30.0, 30.0, 100.0])
+
+
+def test_normalisation_reads_the_ramp_description():
+    # x / L_m and y / R_w: P and the acceleration-lane centre map to (-1, -1) for the paper's ramp and for another
+    egos_paper = Kinematics.of([-175.0], [-3.75], [25.0])
+    egos_short = Kinematics.of([-150.0], [-3.0], [25.0])
+    short = ObservationConfig(geometry=RampGeometry(merging_length_m=150.0, lane_width_m=3.0))
+    for egos, cfg in ((egos_paper, CFG), (egos_short, short)):
+        obs, _ = build_observation(egos, Kinematics.of([], [], []), cfg)
+        assert obs[0, :4].tolist() == pytest.approx([-1.0, -1.0, -1.0, 1.0])
+    assert CFG.scales().tolist()[:3] == [175.0, 3.75, 3.75]  # the shipped policy's normalisation, bit for bit

@@ -8,6 +8,7 @@ import pytest
 
 from rampmerge.control import reward as r
 from rampmerge.errors import ConfigError
+from rampmerge.nets.geometry import RampGeometry
 
 CFG = r.RewardConfig()
 
@@ -62,6 +63,7 @@ def run(cfg=CFG, **kw):
         leader=None,
         follower=None,
         cfg=cfg,
+        geo=RampGeometry(),
     )
     args.update(kw)
     return r.running_terms(**args)
@@ -76,6 +78,16 @@ def test_ego_terms_costs_reading():
     assert t["ego_act"] == pytest.approx(-2.0 * (0.5 + 0.5))
     assert t["leader_position"] == t["follower_position"] == 0.0  # no neighbours
     assert t["total"] == pytest.approx(sum(v for k, v in t.items() if k != "total"))
+
+
+def test_ego_terms_read_the_ramp_description():
+    # L_m = 100 m, R_w = 3 m: |x / L_m| = 0.875, and R_Y uses 1.5 R_w = 4.5 m below the main-lane centre
+    geo = RampGeometry(merging_length_m=100.0, lane_width_m=3.0, adjusting_length_m=250.0)
+    t = run(geo=geo)
+    assert t["ego_x"] == pytest.approx(0.05 * -0.875)
+    assert t["ego_y"] == pytest.approx(-1.0 * 0.125 * (3.75 / 4.5 + 3.0 / 4.5))
+    adjusting = run(r.RewardConfig(x_scale="adjusting"), geo=geo)
+    assert adjusting["ego_x"] == pytest.approx(0.05 * -87.5 / 250.0)
 
 
 def test_ego_terms_as_printed_and_adjusting_scale():

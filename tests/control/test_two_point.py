@@ -10,6 +10,7 @@ import pytest
 from rampmerge.control import bicycle as b
 from rampmerge.control import two_point as tp
 from rampmerge.control.collision import RoadArea, box_corners, road_edge_violation
+from rampmerge.nets.geometry import RampGeometry
 
 
 def test_target_line():
@@ -17,12 +18,19 @@ def test_target_line():
     assert cfg.target_y_m([-200.0, -175.0, -145.0, -115.0, 0.0]).tolist() == pytest.approx(
         [-3.75, -3.75, -1.875, 0.0, 0.0]
     )
-    step = tp.TwoPointConfig(lane_change_length_m=0.0, lane_change_start_x_m=-100.0)
+    step = tp.TwoPointConfig(lane_change_length_m=0.0, lane_change_start_after_p_m=75.0)
     assert step.target_y_m([-101.0, -100.0]).tolist() == [-3.75, 0.0]
 
 
+def test_target_line_reads_the_ramp_description():
+    # P at -150 m, the acceleration-lane centre at y = -3 m; the blend still starts at P and lasts 60 m
+    cfg = tp.TwoPointConfig(geometry=RampGeometry(merging_length_m=150.0, lane_width_m=3.0))
+    assert cfg.lane_change_start_x_m == -150.0
+    assert cfg.target_y_m([-160.0, -150.0, -120.0, -90.0]).tolist() == pytest.approx([-3.0, -3.0, -1.5, 0.0])
+
+
 def test_one_step_by_hand():
-    cfg = tp.TwoPointConfig(lane_change_length_m=0.0, lane_change_start_x_m=-1000.0)  # target y = 0
+    cfg = tp.TwoPointConfig(lane_change_length_m=0.0, lane_change_start_after_p_m=-825.0)  # target y = 0
     state = tp.initial_state(0.0, -1.0, 0.0, 4.5, cfg)
     assert float(state.theta_near_rad[0]) == pytest.approx(math.atan2(1.0, 5.0))
     assert float(state.theta_far_rad[0]) == pytest.approx(math.atan2(1.0, 20.0))
