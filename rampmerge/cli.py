@@ -10,6 +10,7 @@ import argparse
 import dataclasses
 import importlib
 import logging
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -40,9 +41,26 @@ def _seed(text: str) -> int:
 
 
 def _out_dir(text: str) -> Path:
+    """``--out`` as a path, checked before any work: an existing folder we can write into, or a path whose
+    nearest existing parent is one (so the command can create it). Probing writes and removes one hidden
+    entry; the folder itself is not created here, so a refused command leaves nothing behind."""
     path = Path(text)
     if path.exists() and not path.is_dir():
         raise ConfigError("--out", text, "a folder (it exists as a file)")
+    existing = path
+    while not existing.is_dir():
+        if existing.exists() or existing.parent == existing:
+            raise ConfigError("--out", text, f"a writable folder ({existing} is not a folder)")
+        existing = existing.parent
+    try:
+        if existing == path:
+            fd, probe = tempfile.mkstemp(prefix=".rampmerge-write-probe.", dir=path)
+            os.close(fd)
+            os.unlink(probe)
+        else:
+            os.rmdir(tempfile.mkdtemp(prefix=".rampmerge-write-probe.", dir=existing))
+    except OSError as exc:
+        raise ConfigError("--out", text, f"a writable folder ({exc.strerror or exc} in {existing})") from None
     return path
 
 
@@ -69,14 +87,19 @@ def cmd_nets(args: argparse.Namespace) -> int:
     from rampmerge.config import load_config
     from rampmerge.nets.build import build_net
 
+    name = args.name
+    if not name or name in (".", "..") or os.sep in name or "/" in name or (os.altsep and os.altsep in name):
+        raise ConfigError("--name", name, "a file stem without a path separator (the files go into --out)")
     config = load_config(args.config)
     out = _out_dir(args.out)
-    net = build_net(config.geometry, out, stem=args.name)
+    net = build_net(config.geometry, out, stem=name)
     print(f"wrote {net}")
     return 0
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    if args.iterations is not None and args.iterations < 1:  # 0 would train nothing yet report files written
+        raise ConfigError("--iterations", args.iterations, "an integer >= 1")
     from rampmerge.rl.train_sumo import load_train_config
 
     cfg = load_train_config(args.config)
@@ -128,7 +151,7 @@ def _npz_policy(policy: str, tmp: Path) -> str:
         from rampmerge.rl.export import export_checkpoint_npz
     except ImportError:
         raise ConfigError("--policy", policy, "an exported .npz (a .pt checkpoint needs torch: make setup)") from None
-    return str(export_checkpoint_npz(policy, tmp / "policy.npz"))
+    return str(export_checkpoint_npz(policy, tmp / "policy.npz", field="--policy", out_field="--out"))
 
 
 def with_scheme(config: ExperimentConfig, scheme: str) -> ExperimentConfig:

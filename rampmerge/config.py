@@ -93,18 +93,27 @@ class VehicleConfig:
     """SUMO emission class, for fuel/CO2 reporting beside the paper's a^2 proxy."""
 
     def __post_init__(self) -> None:
-        for name in (
-            "length_m",
-            "width_m",
-            "accel_mps2",
-            "decel_mps2",
-            "max_speed_mps",
-            "desired_speed_mps",
-            "headway_s",
+        # Upper bounds are physical: what any road vehicle can be or do, no tighter (a study may go to the edge).
+        for name, high, why in (
+            ("length_m", 30.0, "the longest road trains are 25.25 m"),
+            ("width_m", 3.0, "road vehicles are at most 2.55-2.6 m wide"),
+            # Tyre-road friction mu <= ~1.2 caps any car's longitudinal acceleration and braking near 12 m/s^2.
+            ("accel_mps2", 12.0, "tyre friction caps acceleration near 12 m/s^2"),
+            ("decel_mps2", 12.0, "tyre friction caps braking near 12 m/s^2"),
+            ("max_speed_mps", 70.0, "252 km/h, the bound of geometry.speed_limit_mps"),
+            ("desired_speed_mps", 70.0, "252 km/h, the bound of geometry.speed_limit_mps"),
+            ("headway_s", 5.0, "ACC/CACC time gaps are 0.3-2.5 s"),
         ):
             value = getattr(self, name)
-            require(value > 0, f"vehicle.{name}", value, "> 0")
-        require(self.min_gap_m >= 0, "vehicle.min_gap_m", self.min_gap_m, ">= 0")
+            require(0 < value <= high, f"vehicle.{name}", value, f"0 < value <= {high:g} ({why})")
+        # A standstill gap beyond ~2 car lengths is not a gap a driver or CACC keeps in a queue.
+        require(0 <= self.min_gap_m <= 10.0, "vehicle.min_gap_m", self.min_gap_m, "0 .. 10")
+        require(
+            self.emergency_decel_mps2 <= 12.0,
+            "vehicle.emergency_decel_mps2",
+            self.emergency_decel_mps2,
+            "<= 12 (tyre friction caps braking near 12 m/s^2)",
+        )
         require(
             self.emergency_decel_mps2 >= self.decel_mps2,
             "vehicle.emergency_decel_mps2",
@@ -117,7 +126,9 @@ class VehicleConfig:
             self.desired_speed_mps,
             f"<= vehicle.max_speed_mps ({self.max_speed_mps})",
         )
-        require(self.speed_gain_k1 > 0, "vehicle.speed_gain_k1", self.speed_gain_k1, "> 0")
+        # k1 is an inverse time constant: above 10 1/s (a 0.1 s response) it is faster than the actuator and
+        # than one 0.1 s step, and the speed loop oscillates.
+        require(0 < self.speed_gain_k1 <= 10.0, "vehicle.speed_gain_k1", self.speed_gain_k1, "0 < k1 <= 10 (1/s)")
 
     @property
     def gains(self) -> CaccGains:
@@ -170,31 +181,88 @@ class TrafficConfig:
             self.density_max_veh_per_km,
             f">= traffic.density_min_veh_per_km ({self.density_min_veh_per_km})",
         )
+        # Jam density: bumper to bumper at the default 4.5 m length + 2.5 m minGap is 1000 / 7 = 143 veh/km.
         require(
             self.density_max_veh_per_km <= 140.0,
             "traffic.density_max_veh_per_km",
             self.density_max_veh_per_km,
-            "<= 140",
+            "<= 140 (jam density)",
         )
-        require(self.initial_speed_min_mps >= 0, "traffic.initial_speed_min_mps", self.initial_speed_min_mps, ">= 0")
         require(
-            self.initial_speed_max_mps >= self.initial_speed_min_mps,
+            0 <= self.initial_speed_min_mps <= 70.0,
+            "traffic.initial_speed_min_mps",
+            self.initial_speed_min_mps,
+            "0 .. 70",
+        )
+        # 70 m/s (252 km/h) is the bound of geometry.speed_limit_mps and vehicle.max_speed_mps.
+        require(
+            self.initial_speed_min_mps <= self.initial_speed_max_mps <= 70.0,
             "traffic.initial_speed_max_mps",
             self.initial_speed_max_mps,
-            f">= traffic.initial_speed_min_mps ({self.initial_speed_min_mps})",
+            f"traffic.initial_speed_min_mps ({self.initial_speed_min_mps}) .. 70",
         )
         require(
             self.main_road or self.merge_road, "traffic.merge_road", self.merge_road, "true when main_road is false"
         )
-        require(self.insertion_margin_m >= 0, "traffic.insertion_margin_m", self.insertion_margin_m, ">= 0")
+        # Extra insertion gap: 100 m (about the gap at 25 m/s with a 4 s headway) already thins a platoon to a
+        # few vehicles per road; more only makes the placement fail.
         require(
-            self.insertion_speed_margin_mps >= 0,
+            0 <= self.insertion_margin_m <= 100.0, "traffic.insertion_margin_m", self.insertion_margin_m, "0 .. 100"
+        )
+        # The margin is added to a follower's speed (<= 70 m/s); 10 m/s covers the ~1 m/s SUMO's stepwise
+        # insertion check needs many times over.
+        require(
+            0 <= self.insertion_speed_margin_mps <= 10.0,
             "traffic.insertion_speed_margin_mps",
             self.insertion_speed_margin_mps,
-            ">= 0",
+            "0 .. 10",
         )
-        require(self.inflow_veh_per_h > 0, "traffic.inflow_veh_per_h", self.inflow_veh_per_h, "> 0")
-        require(self.warmup_s >= 0, "traffic.warmup_s", self.warmup_s, ">= 0")
+        # Arrivals enter one lane per road. A lane carries at most ~2400-2800 veh/h at 20-25 m/s with a 1 s
+        # headway (v / (v T_h + length + minGap)), and never more than 3600 veh/h (one vehicle per second) at
+        # T_h >= 1 s; a higher rate only grows SUMO's insertion queue (and, unbounded, exhausted memory).
+        require(
+            0 < self.inflow_veh_per_h <= 3600.0,
+            "traffic.inflow_veh_per_h",
+            self.inflow_veh_per_h,
+            "0 < rate <= 3600 veh/h per road (one lane's capacity is ~2400 veh/h)",
+        )
+        # The ramp net is < 1 km long: it fills in about a minute at 15 m/s; an hour of warm-up is generous.
+        require(0 <= self.warmup_s <= 3600.0, "traffic.warmup_s", self.warmup_s, "0 .. 3600")
+
+
+#: Most vehicles one run may create. Two roads at a saturated lane's ~2400 veh/h for two hours make 9600; every
+#: vehicle costs ~0.25 MB of trajectory rows (0.1 s steps, ~40 s in the net, held until the run ends), so
+#: this bound keeps a run within ~2.5 GB. The platoon start reaches it only with a ~36 km adjusting area.
+MAX_VEHICLES_PER_RUN = 10_000
+
+
+def check_inflow_count(traffic: TrafficConfig, duration_s: float) -> None:
+    """Refuse an inflow run whose expected arrivals exceed :data:`MAX_VEHICLES_PER_RUN` (the rate is bounded
+    by lane capacity already, so the duration is what makes the count too large)."""
+    roads = int(traffic.main_road) + int(traffic.merge_road)
+    longest_s = MAX_VEHICLES_PER_RUN * 3600.0 / (roads * traffic.inflow_veh_per_h)
+    require(
+        duration_s <= longest_s,
+        "sim.duration_s",
+        duration_s,
+        f"<= {longest_s:.0f} s at traffic.inflow_veh_per_h = {traffic.inflow_veh_per_h:g} on {roads} road(s) "
+        f"(a run creates at most {MAX_VEHICLES_PER_RUN} vehicles)",
+    )
+
+
+def check_platoon_count(traffic: TrafficConfig, adjusting_length_m: float) -> None:
+    """Refuse a platoon start with more than :data:`MAX_VEHICLES_PER_RUN` vehicles at the densest draw (the
+    density is bounded by jam density already, so the adjusting area is what makes the count too large)."""
+    roads = int(traffic.main_road) + int(traffic.merge_road)
+    n = roads * round(traffic.density_max_veh_per_km * adjusting_length_m / 1000.0)
+    longest_m = MAX_VEHICLES_PER_RUN * 1000.0 / (roads * traffic.density_max_veh_per_km)
+    require(
+        n <= MAX_VEHICLES_PER_RUN,
+        "geometry.adjusting_length_m",
+        adjusting_length_m,
+        f"<= {longest_m:.0f} m at traffic.density_max_veh_per_km = {traffic.density_max_veh_per_km:g} on "
+        f"{roads} road(s) (a run creates at most {MAX_VEHICLES_PER_RUN} vehicles)",
+    )
 
 
 CollisionAction = Literal["warn", "remove"]
@@ -228,7 +296,9 @@ class SimConfig:
     """Start sumo-gui instead of sumo (for watching; never needed)."""
 
     def __post_init__(self) -> None:
+        # SUMO steps below 10 ms resolve nothing the 100 ms control period acts on; above 1 s CACC is unstable.
         require(0.01 <= self.step_length_s <= 1.0, "sim.step_length_s", self.step_length_s, "0.01 .. 1.0")
+        # A day of simulated time; in inflow mode the vehicle count bounds it further (MAX_VEHICLES_PER_RUN).
         require(
             self.step_length_s <= self.duration_s <= 86400.0,
             "sim.duration_s",
@@ -278,12 +348,14 @@ class SensorConfig:
     degrades from CACC on V2X beliefs to ACC on its sensor (ms)."""
 
     def __post_init__(self) -> None:
-        require(self.range_m > 0, "beliefs.sensor.range_m", self.range_m, "> 0")
+        # Automotive long-range radars see 200-300 m; 500 m is beyond any of them.
+        require(0 < self.range_m <= 500.0, "beliefs.sensor.range_m", self.range_m, "0 < range <= 500")
+        # Beliefs older than 10 s (200 m at 20 m/s) are no information; a larger threshold never triggers.
         require(
-            self.staleness_threshold_ms > 0,
+            0 < self.staleness_threshold_ms <= 10_000.0,
             "beliefs.sensor.staleness_threshold_ms",
             self.staleness_threshold_ms,
-            "> 0",
+            "0 < threshold <= 10000",
         )
 
 
@@ -325,16 +397,37 @@ class BeliefConfig:
         require(1 <= self.control_period_ms <= 1000, "beliefs.control_period_ms", self.control_period_ms, "1 .. 1000")
         require(0 <= self.warmup_s <= 60, "beliefs.warmup_s", self.warmup_s, "0 .. 60")
         require(0 <= self.interferers <= 500, "beliefs.interferers", self.interferers, "0 .. 500")
+        # Interferers are road vehicles: 70 m/s (252 km/h) is the bound of every speed in the config.
+        require(
+            self.interferer_speed_max_mps <= 70.0,
+            "beliefs.interferer_speed_max_mps",
+            self.interferer_speed_max_mps,
+            "<= 70",
+        )
         require(
             0 < self.interferer_speed_min_mps <= self.interferer_speed_max_mps,
             "beliefs.interferer_speed_min_mps",
             self.interferer_speed_min_mps,
             f"0 < min <= interferer_speed_max_mps ({self.interferer_speed_max_mps})",
         )
-        require(self.interferer_turn_mean_s > 0, "beliefs.interferer_turn_mean_s", self.interferer_turn_mean_s, "> 0")
-        for name in ("aoi_thresholds_ms", "error_thresholds_m", "distances_m"):
+        # A leg of 10 min at >= 10 m/s crosses the adjusting area many times over; longer legs change nothing.
+        require(
+            0 < self.interferer_turn_mean_s <= 600.0,
+            "beliefs.interferer_turn_mean_s",
+            self.interferer_turn_mean_s,
+            "0 < mean <= 600",
+        )
+        # Metric thresholds: information older than 10 s (200 m at 20 m/s), a position error beyond 1 km, or a
+        # distance beyond C-V2X Mode 4's ~1 km range (2 km with margin) measures nothing a merge depends on.
+        # At most 100 values each: every value adds a column per pair of vehicles and control instant.
+        for name, high in (("aoi_thresholds_ms", 10_000.0), ("error_thresholds_m", 1000.0), ("distances_m", 2000.0)):
             values = getattr(self, name)
-            require(len(values) > 0 and all(v > 0 for v in values), f"beliefs.{name}", values, "positive numbers")
+            require(
+                0 < len(values) <= 100 and all(0 < v <= high for v in values),
+                f"beliefs.{name}",
+                values,
+                f"1 .. 100 numbers in (0, {high:g}]",
+            )
 
 
 @dataclass(frozen=True)
@@ -351,9 +444,14 @@ class ExperimentConfig:
     merge: MergeConfig = field(default_factory=MergeConfig)
     """Who drives merging vehicles from P to O (SUMO's lane changing, CACC-TP or the RL policy)."""
     net_file: str | None = None
-    """Use this ``.net.xml`` instead of building one from ``geometry`` (it must have the same edge ids)."""
+    """Use this ``.net.xml`` instead of building one from ``geometry``: it must be a net of that geometry (same edge
+    ids, lanes, lengths, width and merge point; checked when a run resolves it, :mod:`rampmerge.nets.check`)."""
 
     def __post_init__(self) -> None:
+        if self.traffic.mode == "inflow":
+            check_inflow_count(self.traffic, self.sim.duration_s)
+        else:
+            check_platoon_count(self.traffic, self.geometry.adjusting_length_m)
         require(
             self.vehicle.desired_speed_mps <= self.geometry.speed_limit_mps,
             "vehicle.desired_speed_mps",

@@ -9,6 +9,7 @@ Range checks live in each dataclass's ``__post_init__`` and raise :class:`Config
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import types
 import typing
@@ -65,7 +66,14 @@ def _convert(value: Any, annotation: Any, path: str) -> Any:
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(path, value, "a number")
-        return float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an int beyond float range (only from a mapping: TOML ints are 64-bit)
+            raise ConfigError(path, value, "a finite number") from None
+        # TOML spells nan and inf; no field means anything by them, and a range check `x <= max` lets nan pass
+        if not math.isfinite(number):
+            raise ConfigError(path, value, "a finite number")
+        return number
     if annotation is str:
         if not isinstance(value, str):
             raise ConfigError(path, value, "a string")
@@ -78,12 +86,16 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], path: str = "") -> T:
 
     Missing keys take the field default. ``path`` prefixes field names in error messages.
     """
+    if not isinstance(data, Mapping):
+        raise ConfigError(path or "config", data, f"a table of {cls.__name__} fields")
     hints = get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     prefix = f"{path}." if path else ""
     for key in data:
         if key not in fields:
-            raise ConfigError(f"{prefix}{key}", data[key], "one of the known fields: " + ", ".join(sorted(fields)))
+            # A quoted TOML key may hold a newline or a control character: quote it so the message stays one line.
+            name = key if isinstance(key, str) and key.isprintable() else repr(key)
+            raise ConfigError(f"{prefix}{name}", data[key], "one of the known fields: " + ", ".join(sorted(fields)))
     kwargs = {key: _convert(value, hints[key], f"{prefix}{key}") for key, value in data.items()}
     return cls(**kwargs)
 
@@ -101,15 +113,34 @@ def to_mapping(obj: Any) -> dict[str, Any]:
     return plain(obj)
 
 
+MAX_TOML_BYTES = 4 << 20
+"""Largest config file read (4 MiB; the biggest shipped TOML is ~2 kB): a larger file is not a config, and
+reading it whole would only cost memory and time before the same refusal."""
+
+
 def load_toml(path: str | Path, field: str = "--config") -> dict[str, Any]:
-    """The table of a TOML file; a missing file or bad TOML is a :class:`ConfigError` naming ``field``."""
+    """The table of a TOML file; a missing, unreadable, oversized, non-UTF-8 or invalid file is a
+    :class:`ConfigError` naming ``field``."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(field, str(p), "an existing TOML file")
     try:
-        return tomllib.loads(p.read_text())
+        with p.open("rb") as fh:
+            data = fh.read(MAX_TOML_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(field, str(p), f"a readable TOML file ({exc.strerror or exc})") from None
+    if len(data) > MAX_TOML_BYTES:
+        raise ConfigError(field, str(p), f"a TOML file of at most {MAX_TOML_BYTES} bytes")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(field, str(p), f"a UTF-8 text file (byte {exc.start} is not UTF-8)") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(field, str(p), f"valid TOML ({exc})") from None
+    except RecursionError:  # tomllib recurses per nesting level of arrays and inline tables
+        raise ConfigError(field, str(p), "valid TOML nested at most a few hundred levels deep") from None
 
 
 def require(condition: bool, field: str, value: object, allowed: str) -> None:

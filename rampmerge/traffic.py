@@ -16,7 +16,7 @@ from typing import Literal
 
 import numpy as np
 
-from rampmerge.config import TrafficConfig, VehicleConfig
+from rampmerge.config import TrafficConfig, VehicleConfig, check_inflow_count, check_platoon_count
 from rampmerge.errors import ConfigError
 from rampmerge.nets.geometry import MAIN_ADJUST, MAIN_OUT, MERGE_ZONE, RAMP, RampGeometry
 
@@ -103,6 +103,7 @@ def platoon_vehicles(
     ``first_lane_length_m`` gives the built length of each route's first lane (netconvert trims edges at
     junctions, so the adjusting area ends where that lane ends). Ids count from the front: ``main.0`` leads.
     """
+    check_platoon_count(traffic, geometry.adjusting_length_m)  # before drawing: the count bounds memory
     specs: list[VehicleSpec] = []
     for origin, enabled in (("main", traffic.main_road), ("ramp", traffic.merge_road)):
         if not enabled:
@@ -122,8 +123,10 @@ def inflow_vehicles(
 ) -> list[VehicleSpec]:
     """Beyond the paper: Poisson arrivals at the start of each road over the whole run.
 
-    Vehicles depart at position 0 with a drawn speed; SUMO delays an arrival that would be unsafe.
+    Vehicles depart at position 0 with a drawn speed; SUMO delays an arrival that would be unsafe. A
+    duration whose expected arrivals exceed ``MAX_VEHICLES_PER_RUN`` is refused before any is drawn.
     """
+    check_inflow_count(traffic, duration_s)
     specs: list[VehicleSpec] = []
     rate_per_s = traffic.inflow_veh_per_h / 3600.0
     for origin, enabled in (("main", traffic.main_road), ("ramp", traffic.merge_road)):

@@ -11,18 +11,27 @@ File format 2 adds ``observation_gap_scale_m``, the dx divisor of the observatio
 
 from __future__ import annotations
 
+import zipfile
+import zlib
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rampmerge.control.mdp import OBS_DIM
 from rampmerge.errors import ConfigError
 
 FORMAT_VERSION = 2
 LEGACY_GAP_SCALE_M = 100.0
 """The dx divisor of format-1 files."""
+N_OUTPUTS = 4
+"""Outputs of the last layer: (concentration1, concentration0) x (a, delta)."""
+MAX_LAYERS = 64
 _EPS = 1e-6
+_READ_ERRORS = (OSError, ValueError, EOFError, RuntimeError, zipfile.BadZipFile, zlib.error)
+"""What numpy and zipfile raise on a file that is not an intact .npz (text, truncated, corrupted, pickled)."""
 
 
 @dataclass(frozen=True)
@@ -37,20 +46,84 @@ class NumpyPolicy:
     """dx divisor of the observation this actor expects (m)."""
 
     @classmethod
-    def load(cls, path: str | Path) -> NumpyPolicy:
+    def load(cls, path: str | Path, obs_dim: int | None = OBS_DIM, field: str = "merge.policy") -> NumpyPolicy:
+        """Read and check an exported actor: every array present, numeric, finite and of the shape the
+        network it describes needs (``W0`` takes ``obs_dim`` inputs unless that is None, each layer takes the
+        previous one's outputs, the last gives 4), so a bad file fails here, naming ``field``, and never at
+        the first action."""
         p = Path(path)
         if not p.is_file():
-            raise ConfigError("policy", str(p), "an existing .npz exported by rampmerge.rl.export")
-        with np.load(p, allow_pickle=False) as data:
-            version = int(data["format_version"])
-            if version not in (1, FORMAT_VERSION):
-                raise ConfigError("policy", str(p), f"format_version 1 or {FORMAT_VERSION} (file has {version})")
-            n = int(data["n_layers"])
-            weights = tuple(data[f"W{i}"].astype(np.float64) for i in range(n))
-            biases = tuple(data[f"b{i}"].astype(np.float64) for i in range(n))
-            gap_scale = float(data["observation_gap_scale_m"]) if version >= 2 else LEGACY_GAP_SCALE_M
-            low, high = data["action_low"].astype(np.float64), data["action_high"].astype(np.float64)
-            return cls(weights, biases, low, high, gap_scale)
+            raise ConfigError(field, str(p), "an existing .npz exported by rampmerge.rl.export")
+        try:
+            data = np.load(p, allow_pickle=False)
+        except _READ_ERRORS as exc:
+            raise ConfigError(field, str(p), f"a .npz exported by rampmerge.rl.export ({_reason(exc)})") from None
+        if not isinstance(data, Mapping):  # np.load gives an ndarray for a single .npy
+            raise ConfigError(field, str(p), "a .npz archive exported by rampmerge.rl.export (this is one .npy array)")
+        with data:
+            try:
+                arrays = {name: data[name] for name in data.files}
+            except _READ_ERRORS as exc:
+                raise ConfigError(field, str(p), f"an intact .npz archive ({_reason(exc)})") from None
+        return cls.from_arrays(arrays, obs_dim, lambda allowed: ConfigError(field, str(p), allowed))
+
+    @classmethod
+    def from_arrays(
+        cls,
+        arrays: Mapping[str, np.ndarray],
+        obs_dim: int | None = OBS_DIM,
+        error: Callable[[str], ConfigError] | None = None,
+    ) -> NumpyPolicy:
+        """Check the arrays of an exported actor and build it; ``error(allowed)`` makes the exception."""
+        if error is None:
+
+            def error(allowed: str) -> ConfigError:
+                return ConfigError("policy", "arrays", allowed)
+
+        def get(name: str, kinds: str, ndim: int) -> np.ndarray:
+            if name not in arrays:
+                raise error(f"a .npz with the array {name!r} (it has {', '.join(sorted(arrays)) or 'none'})")
+            a = np.asarray(arrays[name])
+            if a.dtype.kind not in kinds or a.ndim != ndim:
+                what = "an integer" if kinds == "iu" else "a float"
+                raise error(f"{name} as {what} array of {ndim} dimensions (file: {a.dtype} of shape {a.shape})")
+            if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+                raise error(f"finite values in {name}")
+            return a
+
+        version = int(get("format_version", "iu", 0))
+        if version not in (1, FORMAT_VERSION):
+            raise error(f"format_version 1 or {FORMAT_VERSION} (file has {version})")
+        n = int(get("n_layers", "iu", 0))
+        if not 1 <= n <= MAX_LAYERS:
+            raise error(f"n_layers 1 .. {MAX_LAYERS} (file has {n})")
+        extra = {k for k in arrays if k[:1] in "Wb" and k[1:].isdigit()} - {f"{c}{i}" for c in "Wb" for i in range(n)}
+        if extra:
+            raise error(f"the layers W0..W{n - 1}, b0..b{n - 1} of n_layers = {n} (file also has {sorted(extra)})")
+        weights, biases = [], []
+        inputs = obs_dim
+        for i in range(n):
+            w, b = get(f"W{i}", "f", 2), get(f"b{i}", "f", 1)
+            outputs = N_OUTPUTS if i == n - 1 else max(w.shape[0], 1)
+            want = (outputs, w.shape[1] if inputs is None else inputs)
+            if w.shape != want:
+                raise error(f"W{i} of shape {want} ([outputs, inputs]) (file: {w.shape})")
+            if b.shape != (outputs,):
+                raise error(f"b{i} of shape {(outputs,)} (file: {b.shape})")
+            weights.append(w.astype(np.float64))
+            biases.append(b.astype(np.float64))
+            inputs = outputs
+        low, high = get("action_low", "f", 1), get("action_high", "f", 1)
+        if low.shape != (2,) or high.shape != (2,) or not np.all(low < high):
+            raise error(f"action_low < action_high, 2 values each (file: {low.tolist()}, {high.tolist()})")
+        gap_scale = LEGACY_GAP_SCALE_M
+        if version >= 2:
+            gap_scale = float(get("observation_gap_scale_m", "f", 0))
+            if not gap_scale > 0:
+                raise error(f"observation_gap_scale_m > 0 (file has {gap_scale})")
+        if "activation" in arrays and str(np.asarray(arrays["activation"])) != "tanh":
+            raise error(f"activation 'tanh' (file has {np.asarray(arrays['activation'])!s})")
+        return cls(tuple(weights), tuple(biases), low.astype(np.float64), high.astype(np.float64), gap_scale)
 
     def concentrations(self, obs: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(concentration1, concentration0), each [..., 2], for observations [..., obs_dim]."""
@@ -73,3 +146,11 @@ class NumpyPolicy:
         c1, c0 = self.concentrations(obs)
         unit = np.clip(rng.beta(c1, c0), _EPS, 1.0 - _EPS)
         return self.action_low + (self.action_high - self.action_low) * unit
+
+
+def _reason(exc: BaseException) -> str:
+    """One line for an exception from reading a file (numpy's messages can span lines)."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if "pickled" in text:  # numpy's guess for any file that is neither .npy nor zip (text files included)
+        return "it is not a .npz archive"
+    return text if len(text) <= 120 else text[:117] + "..."

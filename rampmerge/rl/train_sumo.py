@@ -40,6 +40,8 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         require(1 <= self.workers <= 64, "workers", self.workers, "1 .. 64")
+        # 0 iterations would train nothing, yet the command would report progress.csv and checkpoint.pt
+        require(self.ppo.iterations >= 1, "ppo.iterations", self.ppo.iterations, ">= 1")
 
 
 def load_train_config(path: str | Path | None) -> TrainConfig:

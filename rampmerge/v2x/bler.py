@@ -7,6 +7,8 @@ Interpolation is linear in log10(BLER) between points; below the table BLER is 1
 from __future__ import annotations
 
 import csv
+import io
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +29,11 @@ class BlerTable:
         where = f"bler_table {self.name}"
         if len(self.sinr_db) != len(self.bler) or len(self.sinr_db) < 2:
             raise ConfigError(where, len(self.sinr_db), "at least two (sinr_db, bler) rows")
+        # NaN fails every comparison below and would pass them all; inf makes the log-linear interpolation nan.
+        if not all(math.isfinite(v) for v in self.sinr_db):
+            raise ConfigError(where + " sinr_db", self.sinr_db, "finite numbers")
+        if not all(math.isfinite(v) for v in self.bler):
+            raise ConfigError(where + " bler", self.bler, "finite values in (0, 1]")
         if any(b <= a for a, b in zip(self.sinr_db, self.sinr_db[1:], strict=False)):
             raise ConfigError(where + " sinr_db", self.sinr_db, "strictly increasing values")
         if any(not (0.0 < b <= 1.0) for b in self.bler):
@@ -58,19 +65,34 @@ BUILTIN_TABLES: dict[str, BlerTable] = {t.name: t for t in (R05_12RB, R07_10RB)}
 _AUTO_BY_PSSCH_RBS = {12: R05_12RB, 10: R07_10RB}
 
 
+MAX_BLER_CSV_BYTES = 1 << 20
+"""Largest BLER CSV read (1 MiB, tens of thousands of rows; link-level curves have tens)."""
+
+
 def load_bler_csv(path: str | Path) -> BlerTable:
-    """Read a CSV with header ``sinr_db,bler``."""
+    """Read a UTF-8 CSV with header ``sinr_db,bler``; anything else is a :class:`ConfigError` naming the path."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError("bler_table", str(path), "an existing CSV file with columns sinr_db,bler")
-    with p.open(newline="") as fh:
-        reader = csv.DictReader(fh)
-        if reader.fieldnames is None or {"sinr_db", "bler"} - set(reader.fieldnames):
-            raise ConfigError("bler_table", str(path), "a CSV whose header has columns sinr_db,bler")
-        try:
-            rows = [(float(r["sinr_db"]), float(r["bler"])) for r in reader]
-        except (TypeError, ValueError) as exc:
-            raise ConfigError("bler_table", str(path), f"numeric sinr_db,bler rows ({exc})") from None
+    try:
+        with p.open("rb") as fh:
+            data = fh.read(MAX_BLER_CSV_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError("bler_table", str(path), f"a readable CSV file ({exc.strerror or exc})") from None
+    if len(data) > MAX_BLER_CSV_BYTES:
+        raise ConfigError("bler_table", str(path), f"a CSV file of at most {MAX_BLER_CSV_BYTES} bytes")
+    try:
+        text = data.decode("utf-8-sig")  # a spreadsheet's byte-order mark is not part of the first column name
+    except UnicodeDecodeError as exc:
+        raise ConfigError("bler_table", str(path), f"a UTF-8 text file (byte {exc.start} is not UTF-8)") from None
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    try:
+        header = set(reader.fieldnames or ())
+        rows = [(float(r["sinr_db"]), float(r["bler"])) for r in reader] if {"sinr_db", "bler"} <= header else None
+    except (TypeError, ValueError, csv.Error) as exc:
+        raise ConfigError("bler_table", str(path), f"numeric sinr_db,bler rows ({exc})") from None
+    if rows is None:
+        raise ConfigError("bler_table", str(path), "a CSV whose header has columns sinr_db,bler")
     rows.sort()
     return BlerTable(p.name, tuple(r[0] for r in rows), tuple(r[1] for r in rows))
 

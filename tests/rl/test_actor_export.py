@@ -5,13 +5,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from rampmerge.control.policy_numpy import NumpyPolicy
+from rampmerge.errors import ConfigError
 from rampmerge.rl.distributions import ScaledBeta
-from rampmerge.rl.export import export_actor_npz
+from rampmerge.rl.export import export_actor_npz, export_checkpoint_npz
 from rampmerge.rl.models import BetaHead, NetworkConfig, build_actor
 
 
@@ -73,3 +75,57 @@ def test_initial_concentrations_follow_the_config():
         c1, c0 = head(torch.randn(32, 9))
         np.testing.assert_allclose(c1.detach().numpy(), c, atol=0.05)
         np.testing.assert_allclose(c0.detach().numpy(), c, atol=0.05)
+
+
+class _Pickled:
+    """An object ``weights_only=True`` must refuse (loading it would call ``os.getcwd``)."""
+
+    def __reduce__(self):
+        import os
+
+        return (os.getcwd, ())
+
+
+def _checkpoints(tmp_path):
+    """Training-checkpoint look-alikes that export must refuse, by name."""
+    cfg = NetworkConfig()
+    actor = build_actor(cfg).state_dict()
+    torch.save({"actor": actor}, tmp_path / "good.pt")
+    good = (tmp_path / "good.pt").read_bytes()
+    (tmp_path / "text.pt").write_text("not a checkpoint\n")
+    (tmp_path / "empty.pt").write_bytes(b"")
+    (tmp_path / "truncated.pt").write_bytes(good[: len(good) // 2])
+    torch.save({"actor": _Pickled()}, tmp_path / "pickled.pt")
+    torch.save({"actor": np.zeros(3)}, tmp_path / "numpy.pt")  # numpy arrays are pickles, not tensors
+    torch.save({"critic": actor}, tmp_path / "no_actor.pt")
+    torch.save([1, 2, 3], tmp_path / "list.pt")
+    torch.save({"actor": build_actor(NetworkConfig(hidden=(8,))).state_dict()}, tmp_path / "other_shape.pt")
+    nan = {k: torch.full_like(v, float("nan")) for k, v in actor.items()}
+    torch.save({"actor": nan}, tmp_path / "nan.pt")
+    torch.save({"actor": actor, "observation_gap_scale_m": "far"}, tmp_path / "bad_scale.pt")
+    names = ("text", "empty", "truncated", "pickled", "numpy", "no_actor", "list", "other_shape", "nan", "bad_scale")
+    return [tmp_path / f"{n}.pt" for n in names] + [tmp_path / "missing.pt"]
+
+
+def test_a_bad_checkpoint_is_a_config_error_naming_the_argument_and_writes_nothing(tmp_path):
+    (tmp_path / "in").mkdir()
+    for checkpoint in _checkpoints(tmp_path / "in"):
+        out = tmp_path / "out" / "p.npz"
+        with pytest.raises(ConfigError) as info:
+            export_checkpoint_npz(checkpoint, out, field="--policy")
+        assert info.value.field == "--policy" and info.value.value == str(checkpoint), checkpoint
+        assert "\n" not in str(info.value), checkpoint
+        assert not (tmp_path / "out").exists(), checkpoint
+    with pytest.raises(ConfigError, match=r"weights_only=True refused it: it pickles posix\.getcwd"):
+        export_checkpoint_npz(tmp_path / "in" / "pickled.pt", tmp_path / "p.npz")
+
+
+def test_export_to_an_unwritable_path_names_the_output(tmp_path):
+    torch.save({"actor": build_actor(NetworkConfig()).state_dict()}, tmp_path / "good.pt")
+    (tmp_path / "file").write_text("")
+    with pytest.raises(ConfigError) as info:
+        export_checkpoint_npz(tmp_path / "good.pt", tmp_path / "file" / "p.npz")
+    assert info.value.field == "out"
+    path = export_checkpoint_npz(tmp_path / "good.pt", tmp_path / "new" / "p")
+    assert path == tmp_path / "new" / "p.npz" and NumpyPolicy.load(path).observation_gap_scale_m == 100.0
+    assert sorted(p.name for p in (tmp_path / "new").iterdir()) == ["p.npz"], "no temporary file left"

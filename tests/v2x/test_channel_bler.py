@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rampmerge.errors import ConfigError
-from rampmerge.v2x.bler import R05_12RB, R07_10RB, load_bler_csv, resolve_bler_table
+from rampmerge.v2x.bler import R05_12RB, R07_10RB, BlerTable, load_bler_csv, resolve_bler_table
 from rampmerge.v2x.channel import breakpoint_m, noise_dbm, path_loss_db, rsrp_per_re_dbm, shadowing_db
 from rampmerge.v2x.config import ChannelConfig
 
@@ -78,3 +78,49 @@ def test_bler_csv_roundtrip_and_errors(tmp_path):
     bad.write_text("sinr_db,bler\n0,0.1\n10,0.5\n")
     with pytest.raises(ConfigError):
         load_bler_csv(bad)
+
+
+@pytest.mark.parametrize(
+    ("sinr_db", "bler", "field"),
+    [
+        ((0.0, math.nan), (1.0, 0.1), "sinr_db"),  # nan fails every comparison, so it passed the order check
+        ((math.nan, 10.0), (1.0, 0.1), "sinr_db"),
+        ((0.0, math.inf), (1.0, 0.1), "sinr_db"),
+        ((-math.inf, 10.0), (1.0, 0.1), "sinr_db"),
+        ((0.0, 10.0), (1.0, math.nan), "bler"),
+        ((0.0, 10.0), (math.nan, 0.1), "bler"),
+    ],
+)
+def test_bler_table_refuses_nan_and_infinite_values(sinr_db, bler, field):
+    with pytest.raises(ConfigError) as info:
+        BlerTable("t", sinr_db, bler)
+    assert info.value.field == f"bler_table t {field}"
+
+
+@pytest.mark.parametrize(
+    "content",
+    [
+        b"sinr_db,bler\n0,1\nnan,0.1\n",
+        b"sinr_db,bler\n0,1\ninf,0.1\n",
+        b"sinr_db,bler\n0,nan\n10,0.1\n",
+        b"sinr_db,bler\n0,1\n1e999,0.1\n",
+        b"sinr_db,bler\n0,1\n\xff\xfe,0.1\n",  # not UTF-8
+        b"\xff\xfe\x00s\x00i\x00n\x00r\x00",  # UTF-16
+        b"sinr_db,bler\n0,1\n10\n",  # a short row
+        b"",
+        b"sinr_db,bler\n0,1\n" + b"1" * 200_000 + b",0.1\n",  # a field beyond csv's size limit
+    ],
+)
+def test_bler_csv_with_bad_content_is_one_config_error(tmp_path, content):
+    path = tmp_path / "t.csv"
+    path.write_bytes(content)
+    with pytest.raises(ConfigError) as info:
+        load_bler_csv(path)
+    assert info.value.field.startswith("bler_table")
+    assert "\n" not in str(info.value)
+
+
+def test_bler_csv_with_a_byte_order_mark_loads(tmp_path):
+    path = tmp_path / "t.csv"
+    path.write_bytes(b"\xef\xbb\xbfsinr_db,bler\n0,1\n10,0.01\n")
+    assert load_bler_csv(path).sinr_db == (0.0, 10.0)

@@ -1,0 +1,267 @@
+"""Bad input, table-driven, through the real command line (a fresh process per case).
+
+The contract for every row: exit code 2; stderr is exactly one line, ``error: ...``, naming the field; no
+traceback anywhere; nothing left behind (the case's folder, ``--out`` included, is as it was before the
+command). ``timeout=30`` guards against a hang; no timing is asserted. Runs are tiny (0.2 s episodes).
+"""
+
+from __future__ import annotations
+
+import io
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import pytest
+
+from rampmerge.config import MAX_VEHICLES_PER_RUN, TrafficConfig, config_from_dict
+from rampmerge.control.mdp import OBS_DIM
+from rampmerge.errors import ConfigError
+from rampmerge.traffic import inflow_vehicles
+
+SHORT = "[sim]\nduration_s = 0.2\n"
+
+
+def _policy_npz(w0_inputs: int = OBS_DIM) -> bytes:
+    """An exported-actor archive (the format of rampmerge.rl.export) with W0 taking ``w0_inputs`` inputs."""
+    rng = np.random.default_rng(0)
+    buffer = io.BytesIO()
+    np.savez(
+        buffer,
+        W0=rng.normal(size=(8, w0_inputs)).astype(np.float32),
+        b0=np.zeros(8, np.float32),
+        W1=rng.normal(size=(4, 8)).astype(np.float32),
+        b1=np.zeros(4, np.float32),
+        n_layers=np.array(2),
+        action_low=np.array([-3.0, -0.26]),
+        action_high=np.array([3.0, 0.26]),
+        activation=np.array("tanh"),
+        observation_gap_scale_m=np.array(20.0),
+        format_version=np.array(2),
+    )
+    return buffer.getvalue()
+
+
+def _torch_file(kind: str) -> bytes:
+    torch = pytest.importorskip("torch")
+
+    class Pickled:
+        def __reduce__(self):
+            import os
+
+            return (os.getcwd, ())
+
+    buffer = io.BytesIO()
+    torch.save({"actor": Pickled() if kind == "pickled" else {"w": torch.zeros(3)}}, buffer)
+    data = buffer.getvalue()
+    return data[: len(data) // 2] if kind == "truncated" else data
+
+
+def _rl_config(policy: str) -> str:
+    return SHORT + f'[merge]\ncontroller = "rl"\npolicy = "{policy}"\n'
+
+
+def _v2x_config(bler_table: str) -> str:
+    return SHORT + f'[beliefs]\nmode = "v2x"\n[v2x.reception]\nbler_table = "{bler_table}"\n'
+
+
+FILES: dict[str, Callable[[], bytes | str]] = {
+    "not_utf8.toml": lambda: b"\xff\xfe[sim]\nduration_s = 0.2\n",
+    "utf16.toml": lambda: SHORT.encode("utf-16"),
+    "syntax.toml": lambda: "[sim\n",
+    "deep.toml": lambda: "a = " + "[" * 5000 + "]" * 5000 + "\n",
+    "unknown_key.toml": lambda: "[traffic]\nunknown_key = 1\n",
+    "negative.toml": lambda: "[traffic]\ndensity_min_veh_per_km = -5.0\n",
+    "wrong_type.toml": lambda: '[sim]\nduration_s = "long"\n',
+    "nan.toml": lambda: "[sim]\nduration_s = nan\n",
+    "inf.toml": lambda: SHORT + "[vehicle]\nheadway_s = inf\n",
+    "inflow_1e9.toml": lambda: SHORT + '[traffic]\nmode = "inflow"\ninflow_veh_per_h = 1e9\n',
+    "inflow_day.toml": lambda: '[sim]\nduration_s = 86400.0\n[traffic]\nmode = "inflow"\ninflow_veh_per_h = 3600.0\n',
+    "huge_ramp.toml": lambda: SHORT + "[geometry]\nadjusting_length_m = 1e6\n",
+    "rocket.toml": lambda: SHORT + "[vehicle]\naccel_mps2 = 50.0\n",
+    "radar.toml": lambda: SHORT + "[beliefs.sensor]\nrange_m = 1e4\n",
+    "old_mode.toml": lambda: SHORT + '[beliefs]\nmode = "v2x-enhanced"\n',
+    "short.toml": lambda: SHORT,
+    "nan_bler.csv": lambda: "sinr_db,bler\n0,1\nnan,0.1\n10,0.01\n",
+    "inf_bler.csv": lambda: "sinr_db,bler\n0,1\n10,inf\n",
+    "not_utf8_bler.csv": lambda: b"sinr_db,bler\n0,1\n\xff,0.1\n",
+    "bler_nan.toml": lambda: _v2x_config("nan_bler.csv"),
+    "bler_inf.toml": lambda: _v2x_config("inf_bler.csv"),
+    "bler_not_utf8.toml": lambda: _v2x_config("not_utf8_bler.csv"),
+    "text.npz": lambda: "not a policy\n",
+    "wide.npz": lambda: _policy_npz(OBS_DIM + 3),
+    "truncated.npz": lambda: _policy_npz()[:300],
+    "policy_text.toml": lambda: _rl_config("text.npz"),
+    "policy_wide.toml": lambda: _rl_config("wide.npz"),
+    "policy_truncated.toml": lambda: _rl_config("truncated.npz"),
+    "a_file": lambda: "",
+    "prior/keep.txt": lambda: "an earlier result\n",
+    "text.pt": lambda: "not a checkpoint\n",
+    "pickled.pt": lambda: _torch_file("pickled"),
+    "truncated.pt": lambda: _torch_file("truncated"),
+}
+
+
+class Case(NamedTuple):
+    argv: tuple[str, ...]
+    field: str
+    """What the one error line must name."""
+    files: tuple[str, ...] = ()
+
+
+def run(config: str, out: str = "out", seed: str = "1") -> tuple[str, ...]:
+    return ("run", "--config", config, "--seed", seed, "--out", out)
+
+
+CASES: dict[str, Case] = {
+    # the config file itself
+    "config not UTF-8": Case(run("not_utf8.toml", out="prior"), "--config", ("not_utf8.toml", "prior/keep.txt")),
+    "config UTF-16": Case(run("utf16.toml"), "--config", ("utf16.toml",)),
+    "config bad TOML": Case(run("syntax.toml"), "--config", ("syntax.toml",)),
+    "config nested too deep": Case(run("deep.toml"), "--config", ("deep.toml",)),
+    "config missing": Case(run("missing.toml"), "--config"),
+    "config is a folder": Case(run("."), "--config"),
+    # its values
+    "unknown key": Case(run("unknown_key.toml"), "traffic.unknown_key", ("unknown_key.toml",)),
+    "negative density": Case(run("negative.toml"), "traffic.density_min_veh_per_km", ("negative.toml",)),
+    "string for a number": Case(run("wrong_type.toml"), "sim.duration_s", ("wrong_type.toml",)),
+    "nan": Case(run("nan.toml"), "sim.duration_s", ("nan.toml",)),
+    "inf": Case(run("inf.toml"), "vehicle.headway_s", ("inf.toml",)),
+    "inflow beyond lane capacity": Case(run("inflow_1e9.toml"), "traffic.inflow_veh_per_h", ("inflow_1e9.toml",)),
+    "inflow too many vehicles": Case(run("inflow_day.toml"), "sim.duration_s", ("inflow_day.toml",)),
+    "platoon too many vehicles": Case(run("huge_ramp.toml"), "geometry.adjusting_length_m", ("huge_ramp.toml",)),
+    "acceleration beyond friction": Case(run("rocket.toml"), "vehicle.accel_mps2", ("rocket.toml",)),
+    "radar beyond any radar": Case(run("radar.toml"), "beliefs.sensor.range_m", ("radar.toml",)),
+    "old beliefs.mode": Case(run("old_mode.toml"), "beliefs.mode", ("old_mode.toml",)),
+    # the seed
+    "negative seed": Case(run("short.toml", seed="-1"), "--seed", ("short.toml",)),
+    "text seed": Case(run("short.toml", seed="abc"), "--seed", ("short.toml",)),
+    # files a config names
+    "BLER nan": Case(run("bler_nan.toml"), "bler_table", ("bler_nan.toml", "nan_bler.csv")),
+    "BLER inf": Case(run("bler_inf.toml"), "bler_table", ("bler_inf.toml", "inf_bler.csv")),
+    "BLER not UTF-8": Case(run("bler_not_utf8.toml"), "bler_table", ("bler_not_utf8.toml", "not_utf8_bler.csv")),
+    "policy text": Case(run("policy_text.toml"), "merge.policy", ("policy_text.toml", "text.npz")),
+    "policy wrong shape": Case(run("policy_wide.toml"), "merge.policy", ("policy_wide.toml", "wide.npz")),
+    "policy truncated": Case(run("policy_truncated.toml"), "merge.policy", ("policy_truncated.toml", "truncated.npz")),
+    # output folders and names
+    "out in /proc": Case(run("short.toml", out="/proc/rampmerge-no-such/out"), "--out", ("short.toml",)),
+    "out under a file": Case(run("short.toml", out="a_file/out"), "--out", ("short.toml", "a_file")),
+    "out is a file": Case(run("short.toml", out="a_file"), "--out", ("short.toml", "a_file")),
+    "out is a folder nobody can write": Case(run("short.toml", out="/proc/self"), "--out", ("short.toml",)),
+    "evaluate out in /proc": Case(
+        ("evaluate", "--controller", "cacc-tp", "--seeds", "1", "--out", "/proc/rampmerge-no-such"), "--out"
+    ),
+    "evaluate no seeds": Case(("evaluate", "--controller", "cacc-tp", "--seeds", "0", "--out", "out"), "--seeds"),
+    "nets name escapes --out": Case(("nets", "--out", "nets", "--name", "../escaped"), "--name"),
+    "nets name with a folder": Case(("nets", "--out", "nets", "--name", "sub/ramp"), "--name"),
+    "train zero iterations": Case(("train", "--iterations", "0", "--out", "out"), "--iterations"),
+    # checkpoints (these start torch: a few seconds each)
+    "evaluate text checkpoint": Case(
+        ("evaluate", "--policy", "text.pt", "--seeds", "1", "--out", "prior"), "--policy", ("text.pt", "prior/keep.txt")
+    ),
+    "evaluate pickled checkpoint": Case(
+        ("evaluate", "--policy", "pickled.pt", "--seeds", "1", "--out", "out"), "--policy", ("pickled.pt",)
+    ),
+    "export truncated checkpoint": Case(("export", "truncated.pt", "out/p.npz"), "checkpoint", ("truncated.pt",)),
+}
+
+
+def snapshot(root: Path) -> dict[str, tuple[int, int] | None]:
+    """Every entry under ``root``: files by (size, mtime), folders by name (probing may touch their mtime)."""
+    out: dict[str, tuple[int, int] | None] = {}
+    for p in root.rglob("*"):
+        st = p.lstat()
+        out[str(p.relative_to(root))] = None if p.is_dir() else (st.st_size, st.st_mtime_ns)
+    return out
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, name):
+    case = CASES[name]
+    for file in case.files:
+        content = FILES[file]()
+        path = tmp_path / file
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if isinstance(content, bytes):
+            path.write_bytes(content)
+        else:
+            path.write_text(content)
+    before = snapshot(tmp_path)
+    done = subprocess.run(
+        [sys.executable, "-m", "rampmerge.cli", *case.argv],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        errors="replace",
+        timeout=30,
+    )
+    assert "Traceback" not in done.stdout + done.stderr, done.stderr
+    assert done.returncode == 2, (done.returncode, done.stderr)
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and done.stderr.endswith("\n"), done.stderr
+    assert lines[0].startswith("error: "), lines[0]
+    assert f"{case.field}" in lines[0], lines[0]
+    assert snapshot(tmp_path) == before, "a refused command left something behind"
+
+
+#: (field, the bound, a value just beyond it): every config number has a physical upper bound.
+BOUNDS = [
+    ("traffic.inflow_veh_per_h", 3600.0, 3601.0),
+    ("traffic.warmup_s", 3600.0, 3601.0),
+    ("traffic.initial_speed_max_mps", 70.0, 71.0),
+    ("traffic.insertion_margin_m", 100.0, 101.0),
+    ("traffic.insertion_speed_margin_mps", 10.0, 11.0),
+    ("vehicle.length_m", 30.0, 31.0),
+    ("vehicle.width_m", 3.0, 3.1),
+    ("vehicle.min_gap_m", 10.0, 11.0),
+    ("vehicle.accel_mps2", 12.0, 13.0),
+    ("vehicle.decel_mps2", 9.0, 13.0),
+    ("vehicle.emergency_decel_mps2", 12.0, 13.0),
+    ("vehicle.headway_s", 5.0, 6.0),
+    ("vehicle.speed_gain_k1", 10.0, 11.0),
+    ("beliefs.interferer_speed_max_mps", 70.0, 71.0),
+    ("beliefs.interferer_turn_mean_s", 600.0, 601.0),
+    ("beliefs.aoi_thresholds_ms", [10_000.0], [10_001.0]),
+    ("beliefs.error_thresholds_m", [1000.0], [1001.0]),
+    ("beliefs.distances_m", [2000.0], [2001.0]),
+    ("beliefs.distances_m", [100.0] * 100, [100.0] * 101),
+    ("beliefs.sensor.range_m", 500.0, 501.0),
+    ("beliefs.sensor.staleness_threshold_ms", 10_000.0, 10_001.0),
+]
+
+
+def _nested(dotted: str, value: object) -> dict:
+    *sections, key = dotted.split(".")
+    data: dict = {key: value}
+    for name in reversed(sections):
+        data = {name: data}
+    return data
+
+
+@pytest.mark.parametrize(("field", "bound", "beyond"), BOUNDS, ids=[f"{b[0]}={b[2]}" for b in BOUNDS])
+def test_each_bound_admits_its_edge_and_refuses_beyond(field, bound, beyond):
+    config_from_dict(_nested(field, bound))
+    with pytest.raises(ConfigError) as info:
+        config_from_dict(_nested(field, beyond))
+    assert info.value.field == field
+
+
+def test_the_vehicle_count_of_a_run_is_checked_before_any_vehicle_is_drawn():
+    traffic = TrafficConfig(mode="inflow", inflow_veh_per_h=3600.0)
+    longest_s = MAX_VEHICLES_PER_RUN * 3600.0 / (2 * 3600.0)
+    config_from_dict({"traffic": {"mode": "inflow", "inflow_veh_per_h": 3600.0}, "sim": {"duration_s": longest_s}})
+    with pytest.raises(ConfigError) as info:
+        config_from_dict(
+            {"traffic": {"mode": "inflow", "inflow_veh_per_h": 3600.0}, "sim": {"duration_s": longest_s + 1.0}}
+        )
+    assert info.value.field == "sim.duration_s"
+    rng = np.random.default_rng(0)
+    with pytest.raises(ConfigError, match=r"sim\.duration_s"):
+        inflow_vehicles(rng, 1e12, 0.1, traffic)  # without the check: ~7e12 draws, memory exhausted
+    assert rng.random() == np.random.default_rng(0).random(), "refused before the first draw"
+    with pytest.raises(ConfigError) as info:
+        config_from_dict({"geometry": {"adjusting_length_m": 200_000.0}})
+    assert info.value.field == "geometry.adjusting_length_m"
