@@ -1,6 +1,7 @@
 """User-facing errors.
 
-Library code raises these; only the CLI turns them into a one-line message and exit code 2.
+Library code raises these; only the CLI turns them into a one-line message and exit code 2. Every type
+survives a pickle round-trip, so an error raised in a worker process reaches the parent intact.
 """
 
 from __future__ import annotations
@@ -22,6 +23,11 @@ class ConfigError(RampmergeError, ValueError):
         self.value = value
         self.allowed = allowed
         super().__init__(f"{field}: {value!r} is invalid; allowed: {allowed}")
+
+    def __reduce__(self) -> tuple[type[ConfigError], tuple[str, object, str]]:
+        # The default pickles ``self.args`` (the formatted message) and calls ``__init__(message)``, which
+        # fails in the receiving process; a multiprocessing pool then waits forever for that result.
+        return (type(self), (self.field, self.value, self.allowed))
 
 
 class SumoError(RampmergeError):
