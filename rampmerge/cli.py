@@ -140,9 +140,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _npz_policy(policy: str, tmp: Path) -> str:
-    """``policy`` itself for an exported ``.npz``; a training checkpoint (``.pt``) is exported into ``tmp``
-    first (that needs torch; the evaluation itself never does)."""
+def _npz_policy(policy: str, out: Path) -> str:
+    """``policy`` itself for an exported ``.npz``; a training checkpoint (``.pt``) is exported to
+    ``out/policy.npz`` first (that needs torch; the evaluation itself never does). A fixed path, so that the
+    same command resumes: the path is part of each seed's run identity (beside a digest of the arrays)."""
     if not policy.endswith(".pt"):
         return policy
     if not Path(policy).is_file():
@@ -151,7 +152,7 @@ def _npz_policy(policy: str, tmp: Path) -> str:
         from rampmerge.rl.export import export_checkpoint_npz
     except ImportError:
         raise ConfigError("--policy", policy, "an exported .npz (a .pt checkpoint needs torch: make setup)") from None
-    return str(export_checkpoint_npz(policy, tmp / "policy.npz", field="--policy", out_field="--out"))
+    return str(export_checkpoint_npz(policy, out / "policy.npz", field="--policy", out_field="--out"))
 
 
 def with_scheme(config: ExperimentConfig, scheme: str) -> ExperimentConfig:
@@ -164,7 +165,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import platform
 
     from rampmerge.config import load_config
-    from rampmerge.sim.evaluate import FIRST_EVAL_SEED, aggregate, evaluate, evaluation_config, write_evaluation
+    from rampmerge.sim.evaluate import FIRST_EVAL_SEED, aggregate, evaluation_config, write_evaluation
+    from rampmerge.sweep.evaluate import run_evaluation
 
     if args.controller == "rl" and not args.policy:
         raise ConfigError("--policy", "", "a .npz policy for --controller rl")
@@ -173,13 +175,28 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     first = FIRST_EVAL_SEED if args.first_seed is None else _seed(args.first_seed)
     if first + args.seeds > 2**40:
         raise ConfigError("--first-seed", first, "< 2**40 - seeds (training seeds are >= 2**40)")
-    with tempfile.TemporaryDirectory() as tmp:
-        policy = _npz_policy(args.policy, Path(tmp)) if args.policy else ""
-        config = evaluation_config(load_config(args.config), args.controller, policy, args.beliefs, args.shield)
-        if args.scheme is not None:
-            config = with_scheme(config, args.scheme)
-        out = _out_dir(args.out)
-        rows = evaluate(config, list(range(first, first + args.seeds)), jobs=args.jobs)
+    if args.jobs < 1:
+        raise ConfigError("--jobs", args.jobs, "an integer >= 1")
+    out = _out_dir(args.out)
+    policy = _npz_policy(args.policy, out) if args.policy else ""
+    config = evaluation_config(load_config(args.config), args.controller, policy, args.beliefs, args.shield)
+    if args.scheme is not None:
+        config = with_scheme(config, args.scheme)
+    seeds = list(range(first, first + args.seeds))
+    done = run_evaluation(config, seeds, out, jobs=args.jobs, chunk=args.chunk, timeout_s=args.timeout_s)
+    ran = f"{len(done.rows) - done.n_skipped} ran, {done.n_skipped} already finished"
+    if done.interrupted:
+        print(f"interrupted: {ran}; rerun to resume ({out})", file=sys.stderr)
+        return 130
+    if done.failures:
+        first_failure = min(done.failures, key=lambda f: f.plan.seed)
+        print(
+            f"{len(done.failures)} of {len(seeds)} seeds failed ({ran}); first: seed {first_failure.plan.seed}, "
+            f"{first_failure.kind}: {first_failure.error} (see {out}/runs/{first_failure.plan.run_id}); rerun to retry",
+            file=sys.stderr,
+        )
+        return 1
+    rows = list(done.rows)
     agg = aggregate(rows)
     meta = {
         "controller": args.controller,
@@ -255,7 +272,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--scheme", choices=SCHEMES, help="override v2x.mac.scheme (with --beliefs v2x)")
     ev.add_argument("--shield", choices=("none", "predictive"), help="override merge.shield (rl only)")
     ev.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
-    ev.add_argument("--out", required=True, help="folder for evaluation.csv and evaluation_episodes.csv")
+    ev.add_argument("--chunk", type=int, help="seeds per worker process (default 20; a crash re-runs its seed alone)")
+    ev.add_argument("--timeout-s", type=float, help="per-seed time limit in seconds (default: none)")
+    ev.add_argument("--out", required=True, help="folder for evaluation.csv, evaluation_episodes.csv and runs/ "
+                    "(rerunning into it skips finished seeds)")  # fmt: skip
     ev.set_defaults(func=cmd_evaluate)
 
     for module_name in SUBCOMMAND_MODULES:

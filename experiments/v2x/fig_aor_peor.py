@@ -3,15 +3,17 @@
     python experiments/v2x/fig_aor_peor.py --out results/fig-aor-peor [--quick] [--jobs N] [--sweep FILE]
 
 Runs the sweep ``experiments/fig_aor.toml`` (``fig_aor_quick.toml`` with ``--quick``; runner ``v2x-merge``,
-:mod:`rampmerge.v2x.merge_aoi`) into ``OUT/sweep`` (resumable), then writes into OUT: aor.csv / peor.csv (per
+:mod:`rampmerge.studies.aoi_merge`) into ``OUT/sweep`` (resumable), then writes into OUT: aor.csv / peor.csv (per
 seed, long format), aor_summary.csv / peor_summary.csv (mean, 95% CI, n), aor_diff.csv / peor_diff.csv (paired
 scheme - standard over shared seeds) and aor.png / peor.png in the paper's layout (one panel per interferer
-count, curves per d and scheme).
+count, curves per d and scheme). The scheme is the sweep's ``v2x.mac.scheme``; the thresholds and distances are
+each run's ``aoi_th_ms``, ``e_th_m`` and ``d_m`` (the runner's config, default the paper's grids).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 from pathlib import Path
@@ -19,8 +21,8 @@ from pathlib import Path
 from rampmerge.atomic import write_text_atomic
 from rampmerge.errors import ConfigError, RampmergeError
 from rampmerge.stats import describe
+from rampmerge.studies.aoi_merge import aor_column, peor_column
 from rampmerge.v2x.cli import csv_text
-from rampmerge.v2x.merge_aoi import AOI_TH_MS, D_M, E_TH_M, aor_column, peor_column
 
 logger = logging.getLogger("fig_aor_peor")
 
@@ -28,19 +30,20 @@ EXPERIMENTS = Path(__file__).resolve().parents[1]
 
 
 def _rows(metric: str, runs) -> dict[str, list]:
-    """Long-format per-seed table of one metric from the sweep's runs.csv."""
-    th = AOI_TH_MS if metric == "aor" else E_TH_M
+    """Long-format per-seed table of one metric from the sweep's runs.csv (each run's own grids)."""
     th_name = "aoi_th_ms" if metric == "aor" else "e_th_m"
     column = aor_column if metric == "aor" else peor_column
     cols = {"scheme": [], "interferers": [], "seed": [], th_name: [], "d_m": [], "value": []}
     for _, r in runs.sort_values(["scheme", "interferers", "seed"]).iterrows():
-        for d in D_M:
+        # whole-number thresholds as integers, so the tables read "40" as before the grids became config
+        th = [int(t) if metric == "aor" and float(t).is_integer() else t for t in json.loads(r[th_name])]
+        for d in json.loads(r["d_m"]):
             for t in th:
                 cols["scheme"].append(r["scheme"])
                 cols["interferers"].append(int(r["interferers"]))
                 cols["seed"].append(int(r["seed"]))
                 cols[th_name].append(t)
-                cols["d_m"].append(int(d))
+                cols["d_m"].append(int(d) if float(d).is_integer() else d)
                 cols["value"].append(float(r[column(t, d)]))
     return cols
 
@@ -81,18 +84,19 @@ def _plot(
 
     df = pd.DataFrame(summary)
     fig, axes = plt.subplots(1, len(interferers), figsize=(4.2 * len(interferers), 3.4), sharey=True, squeeze=False)
-    styles = {50: "o", 100: "s", 150: "^", 200: "d"}
+    distances = sorted(df["d_m"].unique())
+    styles = dict(zip(distances, "os^dvp*hx+", strict=False))
     colours = {"standard": "tab:red", "enhanced": "tab:green", "enhanced-resource": "tab:blue"}
     for ax, itf in zip(axes[0], interferers, strict=False):
         for scheme in schemes:
-            for d in D_M:
+            for d in distances:
                 g = df[(df.scheme == scheme) & (df.interferers == itf) & (df.d_m == d)].sort_values(th_name)
                 ax.errorbar(
                     g[th_name],
                     g["mean"],
                     yerr=g["ci95"].fillna(0),
                     color=colours[scheme],
-                    marker=styles[int(d)],
+                    marker=styles.get(d, "o"),
                     ms=4,
                     lw=1,
                     capsize=2,
@@ -139,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     code = rampmerge_main(sweep_argv)
     if code not in (0, 1):
         return code
-    runs = pd.read_csv(args.out / "sweep" / "runs.csv")
+    runs = pd.read_csv(args.out / "sweep" / "runs.csv").rename(columns={"v2x.mac.scheme": "scheme"})
     interferers = sorted(int(i) for i in runs["interferers"].unique())
     schemes = tuple(sorted(runs["scheme"].unique(), key=lambda s: (s != "standard", s)))
     if "standard" not in schemes:

@@ -58,13 +58,29 @@ class RampGeometry:
     """Lane speed limit; v_max of the paper is 25 m/s."""
 
     def __post_init__(self) -> None:
-        require(self.adjusting_length_m >= 20.0, "geometry.adjusting_length_m", self.adjusting_length_m, ">= 20")
-        require(self.merging_length_m >= 20.0, "geometry.merging_length_m", self.merging_length_m, ">= 20")
+        # Upper bounds from the scenario, not from memory: beyond C-V2X's ~1 km reach an adjusting area is no longer
+        # one merge scenario, and real acceleration lanes are 150-400 m long.
+        require(
+            20.0 <= self.adjusting_length_m <= 2000.0,
+            "geometry.adjusting_length_m",
+            self.adjusting_length_m,
+            "20 .. 2000",
+        )
+        require(
+            20.0 <= self.merging_length_m <= 1000.0, "geometry.merging_length_m", self.merging_length_m, "20 .. 1000"
+        )
         require(2.0 <= self.lane_width_m <= 6.0, "geometry.lane_width_m", self.lane_width_m, "2 .. 6")
         require(1.0 <= self.ramp_angle_deg <= 45.0, "geometry.ramp_angle_deg", self.ramp_angle_deg, "1 .. 45")
         require(1 <= self.main_lanes <= 4, "geometry.main_lanes", self.main_lanes, "1 .. 4")
-        require(self.downstream_length_m >= 100.0, "geometry.downstream_length_m", self.downstream_length_m, ">= 100")
-        require(self.upstream_length_m >= 0.0, "geometry.upstream_length_m", self.upstream_length_m, ">= 0")
+        require(
+            100.0 <= self.downstream_length_m <= 2000.0,
+            "geometry.downstream_length_m",
+            self.downstream_length_m,
+            "100 .. 2000",
+        )
+        require(
+            0.0 <= self.upstream_length_m <= 5000.0, "geometry.upstream_length_m", self.upstream_length_m, "0 .. 5000"
+        )
         require(0.0 < self.speed_limit_mps <= 70.0, "geometry.speed_limit_mps", self.speed_limit_mps, "0 < v <= 70")
 
     @property

@@ -8,13 +8,15 @@ as a failure). Per merging vehicle the outcome is the first of: a Hard-C violati
 episode's end). Rates are over all merging vehicles of all seeds, with Wilson 95% intervals; the paper's
 objective (sum a^2 + sum |da/dt| + sum |dPhi/dt| over ramp vehicles in the merging area) is reported per
 merging vehicle with a t-based 95% interval over seeds. SUMO's own collisions are counted beside.
+
+The seeds run on the sweep executor (:mod:`rampmerge.sweep.evaluate`) as the ``evaluate`` runner below: one
+run per seed, whose summary is the row of :func:`evaluate_seed`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import multiprocessing as mp
 from pathlib import Path
 
 from rampmerge.config import ExperimentConfig
@@ -36,9 +38,9 @@ def evaluation_config(
 
 def evaluate_seed(config: ExperimentConfig, seed: int) -> dict[str, object]:
     """One episode: its summary row (see rampmerge.sim.runner) plus per-vehicle outcome counts."""
+    from rampmerge.control.takeover import outcome_counts
     from rampmerge.seeding import split_seed
     from rampmerge.sim.loop import TRAJECTORY_COLUMNS, resolve_net, run_episode
-    from rampmerge.sim.merge import outcome_counts
     from rampmerge.sim.outputs import table
     from rampmerge.sim.runner import summary_of
 
@@ -64,17 +66,75 @@ def evaluate_seed(config: ExperimentConfig, seed: int) -> dict[str, object]:
     }
 
 
-def _job(args: tuple[ExperimentConfig, int]) -> dict[str, object]:
-    return evaluate_seed(*args)
+# -- the ``evaluate`` sweep runner: one seed per run, so ``rampmerge evaluate`` runs on the sweep executor
+# (crash isolation, per-run timeout, resume, progress); rampmerge.sweep.evaluate expands the seeds.
+RUN_KEYS = ("experiment", "policy_sha256")
 
 
-def evaluate(config: ExperimentConfig, seeds: list[int], jobs: int = 1) -> list[dict[str, object]]:
-    """Per-seed rows, in seed order (``jobs`` spawned processes: libsumo is one simulation per process)."""
-    work = [(config, s) for s in seeds]
-    if jobs <= 1:
-        return [_job(w) for w in work]
-    with mp.get_context("spawn").Pool(jobs, maxtasksperchild=20) as pool:
-        return pool.map(_job, work, chunksize=1)
+def policy_digest(path: str) -> str | None:
+    """sha256 over the arrays of an exported policy (names, dtypes, shapes, bytes), or None without a file.
+
+    Part of every run's identity, so a re-exported or retrained policy at the same path is not taken for
+    finished results. The arrays, not the file bytes: ``np.savez`` stamps the zip entries with the export
+    time, and a checkpoint exported again must resume.
+    """
+    import hashlib
+
+    import numpy as np
+
+    from rampmerge.errors import ConfigError
+
+    if not path or not Path(path).is_file():
+        return None  # no policy, or a missing one: the episode itself raises the ConfigError
+    digest = hashlib.sha256()
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            for name in sorted(data.files):
+                array = data[name]
+                digest.update(f"{name}:{array.dtype.str}:{array.shape}:".encode())
+                digest.update(np.ascontiguousarray(array).tobytes())
+    except (OSError, ValueError) as exc:
+        raise ConfigError("merge.policy", path, f"a .npz policy exported by rampmerge ({exc})") from None
+    return digest.hexdigest()
+
+
+def validate_run(config: dict[str, object]) -> dict[str, object]:
+    """``{"experiment": ExperimentConfig mapping}`` -> resolved, with the policy's digest added."""
+    from rampmerge.config import config_from_dict
+    from rampmerge.errors import ConfigError
+
+    for key in config:
+        if key not in RUN_KEYS:
+            raise ConfigError(key, config[key], "one of the known fields: " + ", ".join(RUN_KEYS))
+    experiment = config.get("experiment", {})
+    if not isinstance(experiment, dict):
+        raise ConfigError("experiment", experiment, "a table (an ExperimentConfig)")
+    resolved = config_from_dict(dict(experiment))
+    digest = policy_digest(resolved.merge.policy)
+    if "policy_sha256" in config and config["policy_sha256"] != digest:
+        raise ConfigError("policy_sha256", config["policy_sha256"], f"the digest of merge.policy ({digest})")
+    return {"experiment": resolved.to_dict(), "policy_sha256": digest}
+
+
+def prepare_runs(configs: list[dict[str, object]]) -> None:
+    """Build every distinct network once, in the parent, before parallel workers look for it."""
+    from rampmerge.config import config_from_dict
+    from rampmerge.sim.loop import resolve_net
+
+    seen: set[str] = set()
+    for config in configs:
+        experiment = config_from_dict(dict(config["experiment"]))  # type: ignore[arg-type]
+        key = repr((experiment.geometry, experiment.net_file))
+        if key not in seen:
+            seen.add(key)
+            resolve_net(experiment)
+
+
+def run(config: dict[str, object], seed: int, out_dir: Path) -> dict[str, object]:
+    """The runner: :func:`evaluate_seed` of one seed (writes no files of its own)."""
+    from rampmerge.config import config_from_dict
+
+    return evaluate_seed(config_from_dict(dict(config["experiment"])), seed)  # type: ignore[arg-type]
 
 
 def aggregate(rows: list[dict[str, object]]) -> dict[str, float]:

@@ -1,9 +1,10 @@
-"""Headless batch experiments: a sweep file (base config x grid x seeds) expanded into runs, executed one
-run per fresh process (locally or on Ray), resumable, merged into tidy CSV tables.
+"""Headless batch experiments: a sweep file (base config x grid x seeds) expanded into runs, executed in
+fresh worker processes (a chunk of runs each, locally or on Ray), resumable, merged into tidy CSV tables.
 
 Layers, each usable alone: :mod:`.spec` (parse and expand a sweep file), :mod:`.runners` (the runner
-registry), :mod:`.execute` (one run in a worker, and the local and Ray schedulers), :mod:`.tables`
-(runs, aggregate, failures and the manifest), :mod:`.sweep` (the whole pipeline).
+registry), :mod:`.execute` (runs in a worker, and the local and Ray schedulers), :mod:`.tables`
+(runs, aggregate, failures and the manifest), :mod:`.sweep` (the whole pipeline), :mod:`.evaluate`
+(``rampmerge evaluate``'s seeds on the same executor).
 """
 
 from __future__ import annotations

@@ -18,12 +18,15 @@ def add_parser(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "sweep",
         help="run a sweep file (base config x grid x seeds), resumable, in parallel, into tidy CSV tables",
-        description="Run every run of a sweep file, one fresh process per run; finished runs are skipped, "
-        "so rerunning the same command resumes. See docs/sweep.md.",
+        description="Run every run of a sweep file in fresh worker processes (a chunk of runs each); finished "
+        "runs are skipped, so rerunning the same command resumes. See docs/sweep.md.",
     )
     p.add_argument("file", type=Path, help="sweep file (TOML), e.g. experiments/demo_sweep.toml")
     p.add_argument("--out", type=Path, required=True, help="output folder (runs/, runs.csv, aggregate.csv, ...)")
     p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: cores; Ray: cluster CPUs)")
+    p.add_argument(
+        "--chunk", type=int, default=None, help="runs per worker process (default: the file's, else the runner's)"
+    )
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks")
     p.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray instance)")
     p.add_argument("--timeout-s", type=float, default=None, help="per-run time limit in seconds (overrides file)")
@@ -67,6 +70,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             args.out,
             backend=args.backend,
             jobs=args.jobs,
+            chunk=args.chunk,
             address=args.address,
             timeout_s=args.timeout_s,
             sweep_text=args.file.read_bytes(),

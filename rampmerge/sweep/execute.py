@@ -1,10 +1,18 @@
-"""Run sweep runs, one per fresh process: the worker side and the local and Ray schedulers.
+"""Run sweep runs in fresh worker processes: the worker side and the local and Ray schedulers.
 
-Why a fresh process per run: libsumo holds one simulation per process and is not thread-safe, and a SUMO
-crash (segfault) must take down only its own run. The local scheduler starts one ``spawn`` process per
-run and watches its exit (a pool would be broken by one dead worker); the Ray scheduler uses tasks with
-``max_calls=1``. Either way the worker writes the run's ``summary.json`` last and atomically: a folder
-without it is not a result.
+Why fresh processes: libsumo holds one simulation per process and is not thread-safe, and a SUMO crash
+(segfault) must take down only its own run. Why a *chunk* of runs per process: starting a process (Python,
+numpy, pandas, libsumo) costs more than a short episode, so a worker may run up to ``chunk`` runs one after
+the other before it exits. A pool would still be wrong: one dead worker breaks it, and an exception that
+cannot be unpickled hangs it. So the local scheduler starts ``spawn`` processes itself, hands each worker
+its next run over a pipe when it reports the previous one, and watches its exit; the Ray scheduler sends a
+chunk per task with ``max_calls=1``. Either way the worker writes each run's ``summary.json`` last and
+atomically as the run finishes: a folder without it is not a result.
+
+Crash isolation with chunks: a run that was in flight when its worker died or timed out is re-run alone in
+a fresh process, unless it was the first run of its process (then it already ran alone) and its failure is
+final. So a failure is only ever recorded for a run that failed by itself, the finished runs of a chunk stay
+finished, and the tables do not depend on the chunk size.
 """
 
 from __future__ import annotations
@@ -22,6 +30,7 @@ import traceback
 from collections import deque
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
 from multiprocessing.connection import wait as wait_for_sentinels
 from pathlib import Path
 from typing import Any, Literal
@@ -49,6 +58,8 @@ class RunOutcome:
     """For failures: ``error`` (the runner raised), ``crash`` (its process died), ``timeout`` (killed)."""
     error: str = ""
     """One line: exception type and message, the signal, or the timeout."""
+    user_error: bool = False
+    """The runner raised a :class:`~rampmerge.errors.RampmergeError` (bad input or environment, not a bug)."""
 
 
 def usable_cores() -> int:
@@ -110,8 +121,10 @@ def task_of(plan: RunPlan, out: Path, run_target: str) -> dict[str, Any]:
 def execute_run(task: Mapping[str, Any], redirect_output: bool = True) -> dict[str, Any]:
     """Run one task in this (fresh) process; write ``summary.json`` last, or ``error.json`` on failure.
 
-    Returns ``{"status": "ok", "summary": record}`` or ``{"status": "error", "error": one line}``.
+    Returns ``{"status": "ok", "summary": record}`` or ``{"status": "error", "error": one line,
+    "user_error": bool}``.
     """
+    from rampmerge.errors import RampmergeError
     from rampmerge.sweep.runners import resolve_target
 
     for p in task["import_paths"]:
@@ -141,16 +154,28 @@ def execute_run(task: Mapping[str, Any], redirect_output: bool = True) -> dict[s
         return {"status": "ok", "summary": record}
     except Exception as exc:
         line = " ".join(f"{type(exc).__name__}: {exc}".split())
-        _atomic_json(folder / ERROR_FILE, {"error": line, "traceback": traceback.format_exc()})
-        return {"status": "error", "error": line}
+        user_error = isinstance(exc, RampmergeError)
+        _atomic_json(
+            folder / ERROR_FILE, {"error": line, "user_error": user_error, "traceback": traceback.format_exc()}
+        )
+        return {"status": "error", "error": line, "user_error": user_error}
 
 
-def _child_main(task: Mapping[str, Any]) -> None:
-    """Entry point of a local worker process: Ctrl-C is the parent's to handle (it terminates workers)."""
+def execute_chunk(tasks: list[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Run ``tasks`` one after the other in this process (a Ray task); each writes its own marker."""
+    return [execute_run(task) for task in tasks]
+
+
+def _worker_main(conn: Connection, task: Mapping[str, Any]) -> None:
+    """Entry point of a local worker process: run ``task``, report, and run what the parent sends next
+    until it sends ``None``. Ctrl-C is the parent's to handle (it terminates workers)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    outcome = execute_run(task)
-    if outcome["status"] != "ok":
-        sys.exit(1)
+    next_task: Mapping[str, Any] | None = task
+    while next_task is not None:
+        result = execute_run(next_task)
+        result.pop("summary", None)  # the parent reads the marker file; the pipe carries the status only
+        conn.send(result)
+        next_task = conn.recv()
 
 
 def _signal_name(exitcode: int) -> str:
@@ -164,8 +189,8 @@ def _local_outcome(plan: RunPlan, folder: Path, exitcode: int | None) -> RunOutc
     if exitcode == 0 and read_summary(folder, plan) is not None:
         return RunOutcome(plan, "ok")
     try:
-        error = json.loads((folder / ERROR_FILE).read_text(encoding="utf-8"))["error"]
-        return RunOutcome(plan, "failed", "error", error)
+        error = json.loads((folder / ERROR_FILE).read_text(encoding="utf-8"))
+        return RunOutcome(plan, "failed", "error", error["error"], bool(error.get("user_error", False)))
     except (OSError, ValueError, KeyError, TypeError):
         pass
     if exitcode is not None and exitcode < 0:
@@ -181,6 +206,25 @@ def _stop(proc: multiprocessing.process.BaseProcess) -> None:
         proc.join()
 
 
+@dataclass
+class _Worker:
+    """Parent-side bookkeeping of one local worker process (mutated as the worker moves through its chunk)."""
+
+    proc: multiprocessing.process.BaseProcess
+    conn: Connection
+    plan: RunPlan | None
+    """The run in flight; None once the worker was told to exit."""
+    deadline: float
+    limit: int
+    """Runs this process may start (``chunk``, or 1 for a run re-run alone)."""
+    runs: int = 1
+    """Runs started in this process so far."""
+
+
+def _timeout_outcome(plan: RunPlan, timeout_s: float | None) -> RunOutcome:
+    return RunOutcome(plan, "failed", "timeout", f"killed after the {timeout_s:g} s run timeout")
+
+
 def run_local(
     plans: Iterable[RunPlan],
     out: Path,
@@ -188,44 +232,104 @@ def run_local(
     jobs: int,
     timeout_s: float | None,
     on_done: Callable[[RunOutcome], None],
+    chunk: int = 1,
 ) -> None:
-    """Run every plan in its own spawned process, at most ``jobs`` at a time.
+    """Run every plan in spawned worker processes, at most ``jobs`` runs at a time and at most ``chunk``
+    runs per process (each worker takes the next pending run when it reports one, so the load balances).
 
-    On any exception (Ctrl-C included) the running workers are stopped and the exception propagates;
-    their folders have no summary, so they are redone on the next invocation.
+    The per-run timeout counts from when the run is handed over (for a process's first run, from its
+    start, start-up included). On any exception (Ctrl-C included) the running workers are stopped and the
+    exception propagates; their runs have no summary, so they are redone on the next invocation.
     """
     ctx = multiprocessing.get_context("spawn")
     pending = deque(plans)
-    active: dict[int, tuple[multiprocessing.process.BaseProcess, RunPlan, float]] = {}
+    alone: deque[RunPlan] = deque()  # in flight when a reused worker died: re-run in a process of its own
+    workers: list[_Worker] = []
+
+    def deadline() -> float:
+        return time.monotonic() + timeout_s if timeout_s else math.inf
+
+    def start(plan: RunPlan, limit: int) -> None:
+        parent_conn, child_conn = ctx.Pipe()
+        proc = ctx.Process(
+            target=_worker_main,
+            args=(child_conn, task_of(plan, out, run_target)),
+            daemon=True,
+            name=f"rampmerge-run-{plan.run_id}",
+        )
+        proc.start()
+        child_conn.close()  # the parent keeps only its end, so a dead worker reads as EOF
+        workers.append(_Worker(proc, parent_conn, plan, deadline(), limit))
+
+    def lost(worker: _Worker, kind: FailureKind, outcome: RunOutcome) -> None:
+        """The worker is gone with ``worker.plan`` in flight: a result, a final failure, or a re-run alone."""
+        plan = worker.plan
+        assert plan is not None
+        worker.plan = None
+        if read_summary(run_dir(out, plan), plan) is not None:  # finished just before the end
+            on_done(RunOutcome(plan, "ok"))
+        elif worker.runs == 1:
+            on_done(outcome)
+        else:
+            log.info("run %s was in flight when its worker ended (%s); re-running it alone", plan.run_id, kind)
+            alone.append(plan)
+
     try:
-        while pending or active:
-            while pending and len(active) < jobs:
-                plan = pending.popleft()
-                proc = ctx.Process(
-                    target=_child_main,
-                    args=(task_of(plan, out, run_target),),
-                    daemon=True,
-                    name=f"rampmerge-run-{plan.run_id}",
-                )
-                proc.start()
-                deadline = time.monotonic() + timeout_s if timeout_s else math.inf
-                active[proc.sentinel] = (proc, plan, deadline)
-            next_deadline = min(d for _, _, d in active.values())
+        # Until no run is left in flight. Workers told to exit are not waited for at the end: they have
+        # reported everything, and a graceful interpreter shutdown (libsumo, pandas) costs ~0.5 s each; the
+        # finally below terminates them, as a pool does.
+        while pending or alone or any(w.plan is not None for w in workers):
+            while (alone or pending) and sum(w.plan is not None for w in workers) < jobs:
+                if alone:
+                    start(alone.popleft(), 1)
+                else:
+                    start(pending.popleft(), chunk)
+            waitables: list[Any] = [w.conn for w in workers] + [w.proc.sentinel for w in workers]
+            next_deadline = min(w.deadline for w in workers)
             wait_s = None if next_deadline == math.inf else max(0.0, next_deadline - time.monotonic())
-            ready = wait_for_sentinels(list(active), timeout=wait_s)
-            for sentinel in ready:
-                proc, plan, _ = active.pop(sentinel)  # type: ignore[arg-type]
-                proc.join()
-                on_done(_local_outcome(plan, run_dir(out, plan), proc.exitcode))
-            now = time.monotonic()
-            for sentinel in [s for s, (_, _, d) in active.items() if d <= now]:
-                proc, plan, _ = active.pop(sentinel)
-                proc.kill()
-                proc.join()
-                on_done(RunOutcome(plan, "failed", "timeout", f"killed after the {timeout_s:g} s run timeout"))
+            wait_for_sentinels(waitables, timeout=wait_s)
+            for worker in list(workers):
+                if worker.plan is not None and worker.conn.poll():
+                    try:
+                        result = worker.conn.recv()
+                    except (EOFError, OSError):  # died: handled below with its exit code
+                        result = None
+                    if result is not None:
+                        plan, worker.plan = worker.plan, None
+                        if result["status"] == "ok":
+                            on_done(RunOutcome(plan, "ok"))
+                        else:
+                            on_done(RunOutcome(plan, "failed", "error", result["error"], result["user_error"]))
+                        next_plan = pending.popleft() if pending and worker.runs < worker.limit else None
+                        try:
+                            worker.conn.send(None if next_plan is None else task_of(next_plan, out, run_target))
+                        except (BrokenPipeError, OSError):
+                            if next_plan is not None:
+                                pending.appendleft(next_plan)  # never started: not a failure
+                            next_plan = None
+                        if next_plan is not None:
+                            worker.plan, worker.runs = next_plan, worker.runs + 1
+                            worker.deadline = deadline()
+                        else:
+                            worker.deadline = time.monotonic() + 60.0  # time to exit before it is killed
+                if not worker.proc.is_alive():
+                    worker.proc.join()
+                    workers.remove(worker)
+                    worker.conn.close()
+                    if worker.plan is not None:
+                        code = worker.proc.exitcode
+                        lost(worker, "crash", _local_outcome(worker.plan, run_dir(out, worker.plan), code))
+                elif worker.deadline <= time.monotonic():
+                    worker.proc.kill()
+                    worker.proc.join()
+                    workers.remove(worker)
+                    worker.conn.close()
+                    if worker.plan is not None:
+                        lost(worker, "timeout", _timeout_outcome(worker.plan, timeout_s))
     finally:
-        for proc, _, _ in active.values():
-            _stop(proc)
+        for worker in workers:
+            _stop(worker.proc)
+            worker.conn.close()
 
 
 def run_ray(
@@ -236,13 +340,17 @@ def run_ray(
     timeout_s: float | None,
     address: str | None,
     on_done: Callable[[RunOutcome], None],
+    chunk: int = 1,
 ) -> None:
-    """Run every plan as a Ray task (``max_calls=1``: a fresh worker process per run).
+    """Run the plans as Ray tasks of up to ``chunk`` consecutive runs (``max_calls=1``: a fresh worker process
+    per task).
 
     ``address`` connects to a running cluster (``--out`` should then be on a filesystem the workers share,
     for the runs' own files); without it a local Ray instance with ``jobs`` CPUs is started and shut down.
     At most ``jobs`` tasks are in flight (default: the cluster's CPUs), so the timeout counts from when a
-    task is submitted, worker start-up included.
+    task is submitted, worker start-up included; a task of n runs gets n times the per-run timeout. A task
+    whose worker died or timed out leaves its finished runs finished (their markers) and its other runs
+    are re-run one per task.
     """
     try:
         import ray
@@ -266,26 +374,45 @@ def run_ray(
         started_here = True
     try:
         limit = jobs or max(1, int(ray.cluster_resources().get("CPU", 1)))
-        remote = ray.remote(max_calls=1, num_cpus=1, max_retries=0)(execute_run)
-        pending = deque(plans)
-        active: dict[Any, tuple[RunPlan, float]] = {}
+        remote = ray.remote(max_calls=1, num_cpus=1, max_retries=0)(execute_chunk)
+        todo = list(plans)
+        pending = deque(todo[i : i + chunk] for i in range(0, len(todo), chunk))
+        active: dict[Any, tuple[list[RunPlan], float]] = {}
+
+        def lost(group: list[RunPlan], failure: Callable[[RunPlan], RunOutcome]) -> None:
+            for plan in group:
+                if read_summary(run_dir(out, plan), plan) is not None:
+                    on_done(RunOutcome(plan, "ok"))
+                elif len(group) == 1:
+                    on_done(failure(plan))
+                else:
+                    pending.appendleft([plan])
+
         try:
             while pending or active:
                 while pending and len(active) < limit:
-                    plan = pending.popleft()
-                    ref = remote.remote(task_of(plan, out, run_target))
-                    active[ref] = (plan, time.monotonic() + timeout_s if timeout_s else math.inf)
+                    group = pending.popleft()
+                    ref = remote.remote([task_of(plan, out, run_target) for plan in group])
+                    active[ref] = (group, time.monotonic() + timeout_s * len(group) if timeout_s else math.inf)
                 next_deadline = min(d for _, d in active.values())
                 wait_s = None if next_deadline == math.inf else max(0.0, next_deadline - time.monotonic())
                 ready, _ = ray.wait(list(active), num_returns=1, timeout=wait_s)
                 for ref in ready:
-                    plan, _ = active.pop(ref)
-                    on_done(_ray_outcome(ray, ref, plan, out))
+                    group, _ = active.pop(ref)
+                    try:
+                        results = ray.get(ref)
+                    except ray.exceptions.RayError as exc:  # the worker process died (WorkerCrashedError, ...)
+                        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                        line = f"worker process died ({type(exc).__name__}: {first})"[:500]
+                        lost(group, lambda plan, line=line: RunOutcome(plan, "failed", "crash", line))
+                        continue
+                    for plan, result in zip(group, results, strict=True):
+                        on_done(_ray_outcome(plan, result, out))
                 now = time.monotonic()
                 for ref in [r for r, (_, d) in active.items() if d <= now]:
-                    plan, _ = active.pop(ref)
+                    group, _ = active.pop(ref)
                     ray.cancel(ref, force=True)
-                    on_done(RunOutcome(plan, "failed", "timeout", f"killed after the {timeout_s:g} s run timeout"))
+                    lost(group, lambda plan: _timeout_outcome(plan, timeout_s))
         finally:
             for ref in active:
                 ray.cancel(ref, force=True)
@@ -294,16 +421,9 @@ def run_ray(
             ray.shutdown()
 
 
-def _ray_outcome(ray: Any, ref: Any, plan: RunPlan, out: Path) -> RunOutcome:
-    try:
-        result = ray.get(ref)
-    except ray.exceptions.RayTaskError as exc:  # should not happen: execute_run catches Exception
-        return RunOutcome(plan, "failed", "error", " ".join(str(exc).split())[:500])
-    except ray.exceptions.RayError as exc:  # the worker process died (WorkerCrashedError, ...)
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        return RunOutcome(plan, "failed", "crash", f"worker process died ({type(exc).__name__}: {first})")
+def _ray_outcome(plan: RunPlan, result: Mapping[str, Any], out: Path) -> RunOutcome:
     if result["status"] != "ok":
-        return RunOutcome(plan, "failed", "error", result["error"])
+        return RunOutcome(plan, "failed", "error", result["error"], result["user_error"])
     folder = run_dir(out, plan)
     if read_summary(folder, plan) is None:  # a remote node without a shared filesystem: keep the marker here
         _atomic_json(folder / SUMMARY_FILE, result["summary"])

@@ -44,12 +44,18 @@ class RunnerSpec:
     """``"module:function"`` of ``validate(config) -> resolved config`` (raises ConfigError)."""
     prepare: str | None = None
     """``"module:function"`` of ``prepare(resolved configs) -> None``, run once in the parent."""
+    chunk: int = 1
+    """Default runs per worker process (a sweep's ``chunk`` or ``--chunk`` overrides it). More than 1 only
+    for runners whose result does not depend on what ran before in the same process (tested for the
+    built-in ones), and whose runs are short enough that starting a process matters."""
 
     def __post_init__(self) -> None:
         for field in ("run", "validate", "prepare"):
             value = getattr(self, field)
             if value is not None and not _TARGET.match(value):
                 raise ConfigError(f"runner.{field}", value, "a 'module:function' string")
+        if isinstance(self.chunk, bool) or not isinstance(self.chunk, int) or self.chunk < 1:
+            raise ConfigError("runner.chunk", self.chunk, "an integer >= 1")
 
 
 def resolve_target(target: str) -> Callable[..., Any]:
@@ -99,19 +105,32 @@ def run_episode(config: Mapping[str, Any], seed: int, out_dir: Path) -> dict[str
     return run_to_folder(config_from_dict(dict(config)), seed, out_dir)
 
 
-#: Runners known by name. Later kinds of runs (coupled V2X + SUMO episode, PPO training, policy evaluation)
-#: add one line each, pointing at a function in their own module.
+#: Episodes of the paper's scenario take ~0.5 s in a warm process and ~1.3 s with a fresh one, so SUMO
+#: runners reuse a worker for up to 20 runs (the depth the old ``evaluate`` pool used, maxtasksperchild=20).
+SUMO_CHUNK = 20
+
+#: Runners known by name. Later kinds of runs (PPO training, ...) add one line each, pointing at a function
+#: in their own module.
 BUILTIN_RUNNERS: dict[str, RunnerSpec] = {
     "episode": RunnerSpec(
         name="episode",
         run="rampmerge.sweep.runners:run_episode",
         validate="rampmerge.sweep.runners:validate_episode",
         prepare="rampmerge.sweep.runners:prepare_episode",
+        chunk=SUMO_CHUNK,
     ),
+    "evaluate": RunnerSpec(
+        name="evaluate",
+        run="rampmerge.sim.evaluate:run",
+        validate="rampmerge.sim.evaluate:validate_run",
+        prepare="rampmerge.sim.evaluate:prepare_runs",
+        chunk=SUMO_CHUNK,
+    ),
+    # runs of tens of seconds: one per process (start-up is noise, and nothing is shared between runs)
     "v2x-merge": RunnerSpec(
         name="v2x-merge",
-        run="rampmerge.v2x.merge_aoi:run",
-        validate="rampmerge.v2x.merge_aoi:validate_run",
+        run="rampmerge.studies.aoi_merge:run",
+        validate="rampmerge.studies.aoi_merge:validate_run",
     ),
 }
 

@@ -30,6 +30,7 @@ TOP_LEVEL_KEYS = (
     "seeds",
     "metrics",
     "timeout_s",
+    "chunk",
     "base_file",
     "base",
     "grid",
@@ -66,6 +67,8 @@ class SweepSpec:
     """Summary metrics to aggregate; ``None``: every numeric metric the runs return."""
     timeout_s: float | None = None
     """Per-run wall-clock limit (s); a run past it is killed and recorded as failed."""
+    chunk: int | None = None
+    """Runs per worker process; ``None``: the runner's default (see :class:`~rampmerge.sweep.runners.RunnerSpec`)."""
     tables: TableNames = field(default_factory=TableNames)
     description: str = ""
     source: str = "<string>"
@@ -269,6 +272,11 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<string>", base_dir: Pat
         if isinstance(t, bool) or not isinstance(t, (int, float)) or not t > 0:
             raise _err(source, "timeout_s", t, "a number of seconds > 0")
         kwargs["timeout_s"] = float(t)
+    if "chunk" in data:
+        c = data["chunk"]
+        if isinstance(c, bool) or not isinstance(c, int) or c < 1:
+            raise _err(source, "chunk", c, "an integer >= 1 (runs per worker process)")
+        kwargs["chunk"] = c
     if "tables" in data:
         kwargs["tables"] = _parse_tables(source, data["tables"])
     base: dict[str, Any] = {}

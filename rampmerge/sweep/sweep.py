@@ -45,8 +45,22 @@ class SweepResult:
         return self.n_runs - self.n_skipped - self.n_ok - self.n_failed
 
 
+@dataclass(frozen=True)
+class Execution:
+    """What one invocation did with a list of planned runs."""
+
+    finished: tuple[tuple[RunPlan, dict[str, Any]], ...]
+    """Every finished run (earlier invocations' included) with its summary record, in plan order."""
+    failures: tuple[RunOutcome, ...]
+    n_skipped: int
+    n_ok: int
+    interrupted: bool
+
+
 @contextmanager
-def _locked(out: Path) -> Iterator[None]:
+def locked(out: Path) -> Iterator[None]:
+    """Hold ``out``'s lock file: two sweeps (or evaluations) never write into one folder at once."""
+    out.mkdir(parents=True, exist_ok=True)
     with open(out / LOCK_FILE, "w") as lock:
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -58,12 +72,25 @@ def _locked(out: Path) -> Iterator[None]:
             fcntl.flock(lock, fcntl.LOCK_UN)
 
 
+def check_options(backend: str, jobs: int | None, chunk: int | None, timeout_s: float | None) -> None:
+    """One-line errors for bad executor options (before anything is written)."""
+    if backend not in ("local", "ray"):
+        raise ConfigError("--backend", backend, "local or ray")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ConfigError("--jobs", jobs, "an integer >= 1")
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
+        raise ConfigError("--chunk", chunk, "an integer >= 1 (runs per worker process)")
+    if timeout_s is not None and not timeout_s > 0:
+        raise ConfigError("--timeout-s", timeout_s, "a number of seconds > 0")
+
+
 def run_sweep(
     spec: SweepSpec,
     out: Path,
     *,
     backend: Backend = "local",
     jobs: int | None = None,
+    chunk: int | None = None,
     address: str | None = None,
     timeout_s: float | None = None,
     sweep_text: bytes | None = None,
@@ -72,43 +99,39 @@ def run_sweep(
     """Run (or resume) a sweep into ``out``.
 
     ``jobs``: parallel runs (local default: the number of cores; Ray default: the cluster's CPUs).
+    ``chunk``: runs per worker process (overrides the sweep file's, whose default is the runner's).
     ``timeout_s`` overrides the sweep file's. ``progress(outcome, done, total)`` is called once with
     ``outcome=None`` after the finished runs are counted, then after each run. A Ctrl-C stops the
     workers, writes the tables of the whole results so far, and returns ``interrupted=True``.
     """
-    if backend not in ("local", "ray"):
-        raise ConfigError("--backend", backend, "local or ray")
-    if jobs is not None and jobs < 1:
-        raise ConfigError("--jobs", jobs, "an integer >= 1")
-    if timeout_s is not None and not timeout_s > 0:
-        raise ConfigError("--timeout-s", timeout_s, "a number of seconds > 0")
+    check_options(backend, jobs, chunk, timeout_s)
     if out.exists() and not out.is_dir():
         raise ConfigError("--out", str(out), "a folder (it exists as a file)")
     plans = plan_runs(spec)  # every run validated before anything is written
-    runner = get_runner(spec.runner)
     timeout = timeout_s if timeout_s is not None else spec.timeout_s
-    out.mkdir(parents=True, exist_ok=True)
-    with _locked(out):
-        return _run_locked(spec, out, plans, runner.run, backend, jobs, address, timeout, sweep_text, progress)
+    chunk = chunk or spec.chunk or get_runner(spec.runner).chunk
+    with locked(out):
+        return _run_locked(spec, out, plans, backend, jobs, chunk, address, timeout, sweep_text, progress)
 
 
-def _run_locked(
+def execute_plans(
     spec: SweepSpec,
     out: Path,
     plans: list[RunPlan],
-    run_target: str,
+    *,
     backend: Backend,
     jobs: int | None,
+    chunk: int,
     address: str | None,
     timeout: float | None,
-    sweep_text: bytes | None,
     progress: Callable[[RunOutcome | None, int, int], None] | None,
-) -> SweepResult:
-    from rampmerge.sim.outputs import atomic_write_text
+) -> Execution:
+    """Skip the finished plans, run the others (under ``out``'s lock, which the caller holds).
 
-    started = utc_now()
-    if sweep_text is not None:
-        atomic_write_text(out / "sweep.toml", sweep_text.decode("utf-8"))
+    A Ctrl-C stops the workers and returns ``interrupted=True`` with the whole results so far; any other
+    exception (e.g. raised by ``progress`` to stop early) stops the workers and propagates.
+    """
+    runner = get_runner(spec.runner)
     finished: dict[str, tuple[RunPlan, dict[str, Any]]] = {}
     todo = []
     for plan in plans:
@@ -135,6 +158,9 @@ def _run_locked(
                 n_ok += 1
         if outcome.status == "failed":
             failures.append(outcome)
+        if progress:  # first: a caller that stops at this failure (raising) reports it itself
+            progress(outcome, n_skipped + n_ok + len(failures), len(plans))
+        if outcome.status == "failed":
             log.warning(
                 "run %s (cell %d, seed %d) failed: %s",
                 outcome.plan.run_id,
@@ -142,17 +168,15 @@ def _run_locked(
                 outcome.plan.seed,
                 outcome.error,
             )
-        if progress:
-            progress(outcome, n_skipped + n_ok + len(failures), len(plans))
 
     interrupted = False
     try:
         if todo:
             prepare_runs(spec, todo)
             if backend == "ray":
-                run_ray(todo, out, run_target, jobs, timeout, address, on_done)
+                run_ray(todo, out, runner.run, jobs, timeout, address, on_done, chunk)
             else:
-                run_local(todo, out, run_target, jobs or usable_cores(), timeout, on_done)
+                run_local(todo, out, runner.run, jobs or usable_cores(), timeout, on_done, chunk)
     except KeyboardInterrupt:
         interrupted = True
         log.warning("interrupted: stopped the running workers; their runs are redone on the next invocation")
@@ -163,9 +187,41 @@ def _run_locked(
             if record is not None:
                 finished[plan.run_id] = (plan, record)
                 n_ok += 1
-    in_order = [finished[p.run_id] for p in plans if p.run_id in finished]
-    write_tables(spec, out, plans, in_order, [(f.plan, f.kind or "error", f.error) for f in failures])
-    result = SweepResult(out, len(plans), n_skipped, n_ok, len(failures), interrupted, tuple(failures))
+    in_order = tuple(finished[p.run_id] for p in plans if p.run_id in finished)
+    return Execution(in_order, tuple(failures), n_skipped, n_ok, interrupted)
+
+
+def _run_locked(
+    spec: SweepSpec,
+    out: Path,
+    plans: list[RunPlan],
+    backend: Backend,
+    jobs: int | None,
+    chunk: int,
+    address: str | None,
+    timeout: float | None,
+    sweep_text: bytes | None,
+    progress: Callable[[RunOutcome | None, int, int], None] | None,
+) -> SweepResult:
+    from rampmerge.sim.outputs import atomic_write_text
+
+    started = utc_now()
+    if sweep_text is not None:
+        atomic_write_text(out / "sweep.toml", sweep_text.decode("utf-8"))
+    done = execute_plans(
+        spec,
+        out,
+        plans,
+        backend=backend,
+        jobs=jobs,
+        chunk=chunk,
+        address=address,
+        timeout=timeout,
+        progress=progress,
+    )
+    failures = list(done.failures)
+    write_tables(spec, out, plans, list(done.finished), [(f.plan, f.kind or "error", f.error) for f in failures])
+    result = SweepResult(out, len(plans), done.n_skipped, done.n_ok, len(failures), done.interrupted, done.failures)
     write_manifest(
         out / "manifest.json",
         {
@@ -177,17 +233,18 @@ def _run_locked(
             "runner": spec.runner,
             "backend": backend,
             "jobs": jobs if jobs is not None or backend == "ray" else usable_cores(),
+            "chunk": chunk,
             "address": address,
             "timeout_s": timeout,
             "versions": all_versions(backend),
             "git": git_commit(Path(__file__).resolve().parent),
             "started_at": started,
             "finished_at": utc_now(),
-            "interrupted": interrupted,
+            "interrupted": done.interrupted,
             "runs": {
                 "planned": len(plans),
-                "skipped_finished": n_skipped,
-                "ok": n_ok,
+                "skipped_finished": done.n_skipped,
+                "ok": done.n_ok,
                 "failed": len(failures),
                 "not_run": result.n_not_run,
             },

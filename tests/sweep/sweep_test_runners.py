@@ -30,6 +30,7 @@ def validate_toy(config: dict[str, Any]) -> dict[str, Any]:
 
 def run_toy(config: dict[str, Any], seed: int, out_dir: Path) -> dict[str, Any]:
     config = {**DEFAULTS, **config}
+    (out_dir / "pid.txt").write_text(f"{os.getpid()}\n")  # which worker process ran it (chunk tests)
     time.sleep(config["sleep_s"])
     if seed == config["fail_seed"]:
         if config["fail_how"] == "kill":  # a real process death, as a SUMO segfault would be

@@ -1,4 +1,5 @@
-"""Ray backend parity: the same sweep gives the same tables as the local backend (skipped without Ray)."""
+"""Ray backend parity: the same sweep gives the same tables as the local backend, chunked or not (skipped
+without Ray)."""
 
 from __future__ import annotations
 
@@ -32,3 +33,9 @@ def test_ray_backend_matches_local_and_isolates_a_killed_worker(tmp_path: Path):
     assert set(failures["ray"]["kind"]) == {"crash"}
     resumed = run_sweep(spec, tmp_path / "ray", backend="ray", jobs=2)
     assert (resumed.n_skipped, resumed.n_failed) == (4, 2)
+    # chunks of 3 runs per task: a killed task keeps its finished runs, re-runs the others one per task
+    chunked = run_sweep(spec, tmp_path / "ray3", backend="ray", jobs=2, chunk=3)
+    assert (chunked.n_ok, chunked.n_failed) == (4, 2)
+    for name in ("runs.csv", "aggregate.csv"):
+        assert (tmp_path / "ray3" / name).read_bytes() == (tmp_path / "local" / name).read_bytes()
+    assert pd.read_csv(tmp_path / "ray3" / "failures.csv")[key].equals(failures["local"][key])

@@ -127,16 +127,16 @@ def test_timeout_kills_only_the_hanging_run(tmp_path: Path):
     assert failure["kind"] == "timeout" and "6 s" in failure["error"]
 
 
-def test_episode_sweep_is_byte_identical_across_job_counts(tmp_path: Path):
+def test_episode_sweep_is_byte_identical_across_job_counts_and_chunks(tmp_path: Path):
     sweep = write(
         tmp_path,
         'seeds = [3, 4]\nmetrics = ["merges", "mean_speed_mps", "objective_total"]\n[base]\nsim.duration_s = 2.0\n'
         '[grid]\n"traffic.density_max_veh_per_km" = [30.0, 35.0]\n',
     )
     outs = {}
-    for jobs in (1, 2):
+    for jobs, chunk in ((1, ["--chunk", "1"]), (2, [])):  # one process per run vs the runner's chunk (20)
         outs[jobs] = tmp_path / f"jobs{jobs}"
-        assert main(["sweep", str(sweep), "--out", str(outs[jobs]), "--jobs", str(jobs), "--quiet"]) == 0
+        assert main(["sweep", str(sweep), "--out", str(outs[jobs]), "--jobs", str(jobs), "--quiet", *chunk]) == 0
     assert tables(outs[1]) == tables(outs[2])
     runs = pd.read_csv(outs[1] / "runs.csv")
     assert len(runs) == 4 and "traffic.density_max_veh_per_km" in runs and "sim.duration_s" in runs
@@ -145,6 +145,7 @@ def test_episode_sweep_is_byte_identical_across_job_counts(tmp_path: Path):
         assert (outs[1] / "runs" / run_id / "trajectories.csv").is_file()
     m1, m2 = (json.loads((o / "manifest.json").read_text()) for o in outs.values())
     assert m1["jobs"] == 1 and m2["jobs"] == 2 and "libsumo" in m1["versions"]
+    assert (m1["chunk"], m2["chunk"]) == (1, 20)
 
 
 def test_ctrl_c_stops_cleanly_and_rerun_resumes(tmp_path: Path):
