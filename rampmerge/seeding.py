@@ -24,7 +24,7 @@ sidelink engine, vehicle ``uid``          ``engine / uid / 0`` (:data:`SIDELINK_
 sidelink engine, link shadowing           ``engine / 2**30`` key                      one key for every link; the
                                                                                       index can never be a uid
 ``rampmerge v2x pdr`` (``v2x.cli``)       ``SS(seed) / 0`` highway, ``/ 1`` engine    :func:`pdr_streams`
-``v2x-merge`` runner (``v2x.merge_aoi``)  ``SS([seed, interferers]) / 0`` mobility,   :func:`aoi_merge_streams`;
+``v2x-merge`` runner (``studies.aoi_merge``)  ``SS([seed, interferers]) / 0`` mobility,   :func:`aoi_merge_streams`;
                                           ``/ 1`` engine, ``/ 2`` control phases      fig-aor's common random
                                                                                       numbers across schemes
 PPO: torch (``rl.ppo``)                   ``torch.manual_seed(PPOConfig.seed)``       actor/critic init, sampling;

@@ -41,6 +41,6 @@ def test_a_failed_write_keeps_the_old_file_and_removes_the_temporary(tmp_path, m
     assert [p.name for p in tmp_path.iterdir()] == ["summary.csv"]
 
 
-def test_the_old_names_are_the_shared_writer():
-    assert outputs.atomic_write_text is atomic.write_text_atomic
+def test_the_writers_share_one_implementation():
+    assert outputs.write_text_atomic is atomic.write_text_atomic
     assert cli.write_text_atomic is atomic.write_text_atomic

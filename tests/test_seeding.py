@@ -1,7 +1,7 @@
 """Every derivation of rampmerge.seeding equals the formula it replaced, written out here literally.
 
 The old formulas are copied from the modules that used to hold them (seeding.split_seed with four streams,
-sim.v2x_beliefs.child_seed, v2x.sidelink's per-vehicle keys, v2x.cli's pdr streams, v2x.merge_aoi's streams,
+sim.v2x_beliefs.child_seed, v2x.sidelink's per-vehicle keys, v2x.cli's pdr streams, studies.aoi_merge's streams,
 rl.ppo._EnvCursor.episode_seed, rl.parallel_env.episode_seed). Equal here means the shipped policy's training,
 fig-aor's common random numbers and the regression hashes cannot have moved.
 """
@@ -88,7 +88,7 @@ def test_pdr_streams_equal_spawn_two(seed):
 @pytest.mark.parametrize("seed", SEEDS)
 @pytest.mark.parametrize("interferers", [0, 20, 40])
 def test_aoi_merge_streams_equal_merge_aoi_spawn_three(seed, interferers):
-    old = np.random.SeedSequence([seed, interferers]).spawn(3)  # v2x.merge_aoi.control_instant_samples
+    old = np.random.SeedSequence([seed, interferers]).spawn(3)  # studies.aoi_merge.control_instant_samples, before
     new = seeding.aoi_merge_streams(seed, interferers)
     assert len(new) == 3
     for n, o in zip(new, old, strict=True):

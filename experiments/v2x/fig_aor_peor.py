@@ -20,6 +20,7 @@ from pathlib import Path
 
 from rampmerge.atomic import write_text_atomic
 from rampmerge.errors import ConfigError, RampmergeError
+from rampmerge.figures import fail, pyplot, save_png
 from rampmerge.stats import describe
 from rampmerge.studies.aoi_merge import aor_column, peor_column
 from rampmerge.v2x.cli import csv_text
@@ -76,17 +77,18 @@ def _aggregate(cols: dict[str, list], th_name: str) -> tuple[dict, dict]:
 def _plot(
     summary: dict, th_name: str, interferers: list[int], path: Path, ylabel: str, schemes: tuple[str, ...]
 ) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import pandas as pd
 
+    plt = pyplot()
     df = pd.DataFrame(summary)
     fig, axes = plt.subplots(1, len(interferers), figsize=(4.2 * len(interferers), 3.4), sharey=True, squeeze=False)
     distances = sorted(df["d_m"].unique())
     styles = dict(zip(distances, "os^dvp*hx+", strict=False))
+    # the paper's colours for its schemes; a scheme added later gets the next colour of the default cycle
     colours = {"standard": "tab:red", "enhanced": "tab:green", "enhanced-resource": "tab:blue"}
+    spare = iter(c for c in ("tab:purple", "tab:orange", "tab:brown", "tab:gray") if c not in colours.values())
+    for scheme in schemes:
+        colours.setdefault(scheme, next(spare, "black"))
     for ax, itf in zip(axes[0], interferers, strict=False):
         for scheme in schemes:
             for d in distances:
@@ -108,10 +110,7 @@ def _plot(
     axes[0][0].set_ylabel(ylabel)
     axes[0][-1].legend(fontsize=6, ncol=2)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=130, metadata={"Software": None})
-    plt.close(fig)
-    tmp.replace(path)
+    save_png(fig, path, dpi=130, metadata={"Software": None})
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -135,8 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         if not sweep.is_file():
             raise ConfigError("--sweep", str(sweep), "an existing sweep file")
     except RampmergeError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return fail(str(exc))
     sweep_argv = ["sweep", str(sweep), "--out", str(args.out / "sweep"), "--quiet"]
     if args.jobs is not None:
         sweep_argv += ["--jobs", str(args.jobs)]
@@ -147,8 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     interferers = sorted(int(i) for i in runs["interferers"].unique())
     schemes = tuple(sorted(runs["scheme"].unique(), key=lambda s: (s != "standard", s)))
     if "standard" not in schemes:
-        print("error: --sweep: no standard runs; allowed: a sweep that includes scheme standard", file=sys.stderr)
-        return 2
+        return fail("--sweep: no standard runs; allowed: a sweep that includes scheme standard")
     metrics = ("aor", "peor") if args.metric == "both" else (args.metric,)
     for metric in metrics:
         th_name = "aoi_th_ms" if metric == "aor" else "e_th_m"

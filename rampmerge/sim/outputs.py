@@ -19,9 +19,6 @@ from rampmerge.atomic import write_text_atomic
 
 FLOAT_FORMAT = "%.6f"
 
-atomic_write_text = write_text_atomic
-"""The old name, still imported by ``rampmerge.sweep``; new code imports :func:`rampmerge.atomic.write_text_atomic`."""
-
 
 def write_csv(path: Path, frame: pd.DataFrame) -> None:
     write_text_atomic(path, frame.to_csv(index=False, float_format=FLOAT_FORMAT, lineterminator="\n"))

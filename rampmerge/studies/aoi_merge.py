@@ -24,6 +24,7 @@ import numpy as np
 
 from rampmerge.config_io import from_mapping, require, to_mapping
 from rampmerge.errors import ConfigError
+from rampmerge.seeding import aoi_merge_streams
 from rampmerge.v2x.config import SidelinkConfig
 from rampmerge.v2x.metrics import aoi_over_rate, latest_delivery_index, position_error_over_rate
 from rampmerge.v2x.scenarios import MergeScenario, MergeScenarioConfig
@@ -75,8 +76,7 @@ class MergeAoiRun:
 
 def control_instant_samples(run: MergeAoiRun, seed: int) -> dict[str, np.ndarray]:
     """Control-instant samples (aoi_ms, error_m, distance_m) of one run."""
-    root = np.random.SeedSequence([seed, run.interferers])
-    mob_seed, engine_seed, ctrl_seed = root.spawn(3)
+    mob_seed, engine_seed, ctrl_seed = aoi_merge_streams(seed, run.interferers)
     scn = MergeScenario(
         MergeScenarioConfig(interferers=run.interferers, duration_s=run.duration_s, warmup_s=run.warmup_s),
         np.random.default_rng(mob_seed),

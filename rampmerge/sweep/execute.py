@@ -35,6 +35,7 @@ from multiprocessing.connection import wait as wait_for_sentinels
 from pathlib import Path
 from typing import Any, Literal
 
+from rampmerge.atomic import write_text_atomic
 from rampmerge.sweep.spec import RunPlan
 
 log = logging.getLogger(__name__)
@@ -75,9 +76,7 @@ def run_dir(out: Path, plan: RunPlan) -> Path:
 
 
 def _atomic_json(path: Path, data: Mapping[str, Any]) -> None:
-    from rampmerge.sim.outputs import atomic_write_text
-
-    atomic_write_text(path, json.dumps(data, indent=2) + "\n")  # key order kept: it is the column order
+    write_text_atomic(path, json.dumps(data, indent=2) + "\n")  # key order kept: it is the column order
 
 
 def read_summary(folder: Path, plan: RunPlan) -> dict[str, Any] | None:

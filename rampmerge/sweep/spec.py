@@ -290,7 +290,7 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<string>", base_dir: Pat
         raw = path.read_bytes()
         try:
             base = tomllib.loads(raw.decode("utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, RecursionError) as exc:
             raise _err(source, "base_file", name, f"valid TOML ({exc})") from None
         kwargs["base_file"] = name
         kwargs["base_sha256"] = hashlib.sha256(raw).hexdigest()
@@ -316,6 +316,8 @@ def load_sweep(path: str | Path) -> SweepSpec:
         data = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError("sweep file", str(p), f"valid TOML ({exc})") from None
+    except RecursionError:  # tomllib recurses per nesting level of arrays and inline tables
+        raise ConfigError("sweep file", str(p), "valid TOML nested at most a few hundred levels deep") from None
     spec = parse_sweep(data, source=str(p), base_dir=p.parent)
     return SweepSpec(**{**spec.__dict__, "sha256": hashlib.sha256(raw).hexdigest()})
 

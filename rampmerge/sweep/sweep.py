@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from rampmerge.atomic import write_text_atomic
 from rampmerge.errors import ConfigError
 from rampmerge.sweep.execute import RunOutcome, read_summary, run_dir, run_local, run_ray, usable_cores
 from rampmerge.sweep.runners import get_runner
@@ -203,11 +204,10 @@ def _run_locked(
     sweep_text: bytes | None,
     progress: Callable[[RunOutcome | None, int, int], None] | None,
 ) -> SweepResult:
-    from rampmerge.sim.outputs import atomic_write_text
 
     started = utc_now()
     if sweep_text is not None:
-        atomic_write_text(out / "sweep.toml", sweep_text.decode("utf-8"))
+        write_text_atomic(out / "sweep.toml", sweep_text.decode("utf-8"))
     done = execute_plans(
         spec,
         out,

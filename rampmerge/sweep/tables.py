@@ -16,6 +16,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from rampmerge.atomic import write_text_atomic
 from rampmerge.stats import describe
 from rampmerge.sweep.spec import RunPlan, SweepSpec, flatten
 
@@ -38,10 +39,8 @@ def _is_number(value: Any) -> bool:
 def _write(path: Path, columns: Sequence[str], rows: list[dict[str, Any]]) -> None:
     import pandas as pd
 
-    from rampmerge.sim.outputs import atomic_write_text
-
     frame = pd.DataFrame.from_records(rows, columns=list(columns)) if rows else pd.DataFrame(columns=list(columns))
-    atomic_write_text(path, frame.to_csv(index=False, lineterminator="\n"))
+    write_text_atomic(path, frame.to_csv(index=False, lineterminator="\n"))
 
 
 def runs_rows(finished: list[tuple[RunPlan, Mapping[str, Any]]]) -> tuple[list[str], list[dict[str, Any]]]:
