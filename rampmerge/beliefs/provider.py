@@ -14,8 +14,6 @@ which is how a spawned sweep worker finds a provider registered only in its pare
 
 from __future__ import annotations
 
-import importlib
-import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
@@ -25,6 +23,7 @@ import numpy as np
 from rampmerge.beliefs.samples import BeliefSamples
 from rampmerge.beliefs.state import BeliefSet, VehicleState
 from rampmerge.errors import ConfigError
+from rampmerge.targets import is_target, resolve_target
 
 if TYPE_CHECKING:  # annotations only: the leaf never imports the layers above it at run time
     from rampmerge.config import ExperimentConfig
@@ -56,8 +55,6 @@ class ProviderContext:
 
 ProviderFactory = Callable[[ProviderContext], BeliefProvider]
 
-_TARGET = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
-
 #: Providers known by name: ``beliefs.mode`` -> ``"module:function"`` of the factory.
 BUILTIN_PROVIDERS: dict[str, str] = {
     "perfect": "rampmerge.beliefs.perfect:perfect_provider",
@@ -72,7 +69,7 @@ def register_provider(name: str, factory: str | ProviderFactory) -> None:
     spawned workers, which import it; a callable only in this process)."""
     if name in BUILTIN_PROVIDERS:
         raise ConfigError("beliefs.mode", name, "a name not taken by a built-in provider")
-    if isinstance(factory, str) and not _TARGET.match(factory):
+    if isinstance(factory, str) and not is_target(factory):
         raise ConfigError("beliefs.mode", factory, "a 'module:function' string")
     _registered[name] = factory
 
@@ -87,29 +84,17 @@ def provider_names() -> list[str]:
 
 def is_provider(name: str) -> bool:
     """Whether ``beliefs.mode = name`` names a provider (registered, or a ``"module:function"`` string)."""
-    return name in BUILTIN_PROVIDERS or name in _registered or bool(_TARGET.match(name))
-
-
-def _resolve(target: str) -> ProviderFactory:
-    module_name, func_name = target.split(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ConfigError("beliefs.mode", target, f"an importable module ({exc})") from None
-    func = getattr(module, func_name, None)
-    if not callable(func):
-        raise ConfigError("beliefs.mode", target, f"a function defined in {module_name}")
-    return func
+    return name in BUILTIN_PROVIDERS or name in _registered or is_target(name)
 
 
 def provider_factory(name: str) -> ProviderFactory:
     """The factory ``beliefs.mode = name`` selects."""
     entry: Any = BUILTIN_PROVIDERS.get(name) or _registered.get(name)
     if entry is None:
-        if not _TARGET.match(name):
+        if not is_target(name):
             raise ConfigError("beliefs.mode", name, "one of " + ", ".join(provider_names()) + ", or 'module:function'")
         entry = name
-    return _resolve(entry) if isinstance(entry, str) else entry
+    return resolve_target(entry, "beliefs.mode") if isinstance(entry, str) else entry
 
 
 def make_provider(name: str, context: ProviderContext) -> BeliefProvider:

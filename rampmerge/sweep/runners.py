@@ -20,16 +20,14 @@ is needed. Adding a runner is one function in its own module plus one line in :d
 
 from __future__ import annotations
 
-import importlib
-import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from rampmerge import targets
 from rampmerge.errors import ConfigError
-
-_TARGET = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+from rampmerge.targets import TARGET as _TARGET
 
 
 @dataclass(frozen=True)
@@ -60,17 +58,7 @@ class RunnerSpec:
 
 def resolve_target(target: str) -> Callable[..., Any]:
     """Import ``"module:function"`` and return the function."""
-    if not _TARGET.match(target):
-        raise ConfigError("runner", target, "a registered runner name or a 'module:function' string")
-    module_name, func_name = target.split(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ConfigError("runner", target, f"an importable module ({exc})") from None
-    func = getattr(module, func_name, None)
-    if not callable(func):
-        raise ConfigError("runner", target, f"a function defined in {module_name}")
-    return func
+    return targets.resolve_target(target, "runner", "a registered runner name or a 'module:function' string")
 
 
 # ---- the built-in ``episode`` runner: one SUMO episode (rampmerge.sim.runner.run_to_folder) ----------------
