@@ -8,6 +8,7 @@ command). ``timeout=30`` guards against a hang; no timing is asserted. Runs are 
 from __future__ import annotations
 
 import io
+import re
 import subprocess
 import sys
 from collections.abc import Callable
@@ -60,6 +61,11 @@ def _torch_file(kind: str) -> bytes:
     return data[: len(data) // 2] if kind == "truncated" else data
 
 
+def _net(mutate: Callable[[str], str]) -> str:
+    """The committed ramp net, changed by ``mutate``."""
+    return mutate((Path(__file__).resolve().parents[1] / "sumo_nets" / "ramp.net.xml").read_text())
+
+
 def _rl_config(policy: str) -> str:
     return SHORT + f'[merge]\ncontroller = "rl"\npolicy = "{policy}"\n'
 
@@ -102,6 +108,13 @@ FILES: dict[str, Callable[[], bytes | str]] = {
     "text.pt": lambda: "not a checkpoint\n",
     "pickled.pt": lambda: _torch_file("pickled"),
     "truncated.pt": lambda: _torch_file("truncated"),
+    "prior/checkpoint.pt": lambda: _torch_file("truncated"),
+    "empty.net.xml": lambda: "",
+    "no_lanes.net.xml": lambda: '<?xml version="1.0"?>\n<net version="1.20"/>\n',
+    "shapeless.net.xml": lambda: _net(lambda text: re.sub(r'(<lane id="ramp_0"[^>]*?) shape="[^"]*"', r"\1", text)),
+    "net_empty.toml": lambda: 'net_file = "empty.net.xml"\n' + SHORT,
+    "net_no_lanes.toml": lambda: 'net_file = "no_lanes.net.xml"\n' + SHORT,
+    "net_shapeless.toml": lambda: 'net_file = "shapeless.net.xml"\n' + SHORT,
 }
 
 
@@ -166,6 +179,28 @@ CASES: dict[str, Case] = {
         ("evaluate", "--policy", "pickled.pt", "--seeds", "1", "--out", "out"), "--policy", ("pickled.pt",)
     ),
     "export truncated checkpoint": Case(("export", "truncated.pt", "out/p.npz"), "checkpoint", ("truncated.pt",)),
+    "train resumes a truncated checkpoint": Case(
+        ("train", "--iterations", "1", "--out", "prior"), "--out", ("prior/checkpoint.pt", "prior/keep.txt")
+    ),
+    "train zero threads": Case(("train", "--threads", "0", "--out", "out"), "--threads"),
+    "train more threads than CPUs": Case(("train", "--threads", "100000", "--out", "out"), "--threads"),
+    # argparse's own refusals: one line too, naming the argument (no usage line)
+    "train text iterations": Case(("train", "--iterations", "abc", "--out", "out"), "--iterations"),
+    "evaluate text seeds": Case(("evaluate", "--seeds", "x", "--out", "out"), "--seeds"),
+    "evaluate unknown controller": Case(("evaluate", "--controller", "x", "--out", "out"), "--controller"),
+    "run without --seed": Case(("run", "--out", "out"), "--seed"),
+    "run unknown option": Case((*run("short.toml"), "--bogus", "1"), "--bogus", ("short.toml",)),
+    "unknown command": Case(("bogus",), "COMMAND"),
+    "v2x without a command": Case(("v2x",), "COMMAND"),
+    "pdr text lanes": Case(("v2x", "pdr", "--lanes", "two", "--out", "out"), "--lanes"),
+    # v2x pdr: the engine's memory grows with the square of the vehicle count
+    "pdr 100000 vehicles": Case(("v2x", "pdr", "--density", "1", "--length-m", "100000", "--out", "out"), "--density"),
+    # a net_file SUMO could not have written
+    "net_file empty": Case(run("net_empty.toml"), "net_file", ("net_empty.toml", "empty.net.xml")),
+    "net_file without lanes": Case(run("net_no_lanes.toml"), "net_file", ("net_no_lanes.toml", "no_lanes.net.xml")),
+    "net_file lane without shape": Case(
+        run("net_shapeless.toml"), "net_file", ("net_shapeless.toml", "shapeless.net.xml")
+    ),
 }
 
 

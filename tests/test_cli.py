@@ -116,3 +116,33 @@ def test_inflow_mode_runs_with_warmup(tmp_path):
     assert first_seen.max() > 10.0 and first_seen.min() < 5.0  # vehicles keep entering
     summary = pd.read_csv(tmp_path / "o" / "summary.csv")
     assert summary["vehicle_steps"][0] == len(traj)
+
+
+@pytest.mark.parametrize(
+    ("argv", "line"),
+    [
+        (["train", "--iterations", "abc", "--out", "o"], "error: --iterations: 'abc' is invalid; allowed: an integer"),
+        (["evaluate", "--seeds", "x", "--out", "o"], "error: --seeds: 'x' is invalid; allowed: an integer"),
+        (["run", "--out", "o"], "error: --seed: required by rampmerge run but missing (see rampmerge run --help)"),
+        (["export"], "error: checkpoint, out: required by rampmerge export but missing (see rampmerge export --help)"),
+        (["run", "--seed", "1", "--out", "o", "--x", "2"], "error: --x: unrecognized argument (--x 2; see rampmerge"),
+        (["evaluate", "--controller", "pid", "--out", "o"], "error: --controller: invalid choice: 'pid' (choose from"),
+        (["train", "--threads", "0", "--out", "o"], "error: --threads: '0' is invalid; allowed: an integer in [1, "),
+        (["v2x", "pdr", "--density", "a", "--out", "o"], "error: --density: 'a' is invalid; allowed: a number"),
+    ],
+)  # fmt: skip
+def test_argparse_errors_are_one_line_naming_the_argument(tmp_path, capsys, argv, line):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1 and captured.err.startswith(line), captured.err
+    assert not (tmp_path / "o").exists() and not Path("o").exists()
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["train", "--help"], ["v2x", "pdr", "--help"], ["sweep", "--help"]])
+def test_help_still_prints_usage_and_exits_0(capsys, argv):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    assert info.value.code == 0
+    assert capsys.readouterr().out.startswith("usage: rampmerge")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from lxml import etree
 
+from rampmerge.atomic import write_bytes_atomic, write_text_atomic
 from rampmerge.config_io import to_mapping
 from rampmerge.errors import SumoError
 from rampmerge.nets.geometry import RampGeometry
@@ -38,7 +39,8 @@ def geometry_key(g: RampGeometry) -> str:
 
 
 def _write_xml(tree: etree._ElementTree, path: Path) -> None:
-    tree.write(str(path), xml_declaration=True, encoding="UTF-8", pretty_print=True)
+    """Atomically (two workers building one cached net may write the same sources) and 0644."""
+    write_bytes_atomic(path, etree.tostring(tree, xml_declaration=True, encoding="UTF-8", pretty_print=True))
 
 
 def write_plain_xml(g: RampGeometry, folder: Path, stem: str) -> tuple[Path, Path, Path]:
@@ -52,7 +54,8 @@ def write_plain_xml(g: RampGeometry, folder: Path, stem: str) -> tuple[Path, Pat
 def build_net(g: RampGeometry, folder: Path, stem: str | None = None) -> Path:
     """Write plain XML for ``g`` into ``folder`` and run netconvert; return the ``.net.xml`` path.
 
-    The output is written to a temporary name and renamed, so a failed build leaves no net file.
+    The output is written to a temporary name and renamed, so a failed build leaves no net file; every file is
+    0644 like the other outputs (netconvert writes into a ``mkstemp`` file, which is 0600).
     """
     stem = stem or f"ramp_{geometry_key(g)}"
     nod, edg, con = write_plain_xml(g, folder, stem)
@@ -67,14 +70,15 @@ def build_net(g: RampGeometry, folder: Path, stem: str | None = None) -> Path:
         "--output-file", tmp_name,
         *NETCONVERT_OPTIONS,
     ]  # fmt: skip
-    proc = subprocess.run(argv, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
+    try:
+        proc = subprocess.run(argv, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            stderr = " ".join(proc.stderr.split())
+            raise SumoError(f"netconvert failed (exit {proc.returncode}): {stderr}")
+        text = Path(tmp_name).read_text(encoding="utf-8")
+        write_text_atomic(net, _reproducible_header(text, stem))
+    finally:
         Path(tmp_name).unlink(missing_ok=True)
-        stderr = " ".join(proc.stderr.split())
-        raise SumoError(f"netconvert failed (exit {proc.returncode}): {stderr}")
-    text = Path(tmp_name).read_text(encoding="utf-8")
-    Path(tmp_name).write_text(_reproducible_header(text, stem), encoding="utf-8")
-    os.replace(tmp_name, net)
     return net
 
 

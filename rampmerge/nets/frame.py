@@ -83,6 +83,43 @@ def _parse_shape(text: str) -> list[tuple[float, float]]:
     return pts
 
 
+_LANE = "a SUMO network whose lanes have an id, an index >= 0, a length >= 0, a speed >= 0, a width > 0 and a shape"
+"""What a lane of a net must carry (the allowed part of load_frame's error)."""
+
+
+def _lane_record(
+    lane: etree._Element, edge_id: str, path: Path
+) -> tuple[str, int, float, float, list[tuple[float, float]], float]:
+    """One lane's (edge, index, length, speed, shape, width); a lane SUMO could not have written (an attribute
+    missing or not a finite number, a shape of fewer than two points) is a :class:`ConfigError` on ``net_file``."""
+    lane_id = lane.get("id")
+    try:
+        index = int(lane.get("index", ""))
+        length_m = float(lane.get("length", ""))
+        speed_mps = float(lane.get("speed", ""))
+        width_m = float(lane.get("width", _SUMO_DEFAULT_LANE_WIDTH_M))
+        shape = _parse_shape(lane.get("shape", ""))
+    except ValueError as exc:
+        raise ConfigError("net_file", str(path), f"{_LANE} (lane {lane_id}: {exc})") from None
+    numbers = (length_m, speed_mps, width_m, *(c for point in shape for c in point))
+    problem = (
+        "no id"
+        if not lane_id
+        else "a number that is not finite"
+        if not all(math.isfinite(v) for v in numbers)
+        else "a negative index, length or speed, or a width <= 0"
+        if index < 0 or length_m < 0 or speed_mps < 0 or width_m <= 0
+        else f"a shape of {len(shape)} point(s)"
+        if len(shape) < 2
+        else f"the id of lane {index} of edge {edge_id} is {edge_id}_{index}"
+        if lane_id != f"{edge_id}_{index}"  # SUMO's naming, which the frame's lookups rely on
+        else None
+    )
+    if problem is not None:
+        raise ConfigError("net_file", str(path), f"{_LANE} (lane {lane_id}: {problem})")
+    return edge_id, index, length_m, speed_mps, shape, width_m
+
+
 def load_frame(net_path: str | Path) -> NetFrame:
     """Read lane shapes from a ``.net.xml`` (lxml, no external entities) and build the lane table."""
     path = Path(net_path)
@@ -98,14 +135,7 @@ def load_frame(net_path: str | Path) -> NetFrame:
     for edge in root.iter("edge"):
         edge_id = edge.get("id")
         for lane in edge.iter("lane"):
-            raw[lane.get("id")] = (
-                edge_id,
-                int(lane.get("index")),
-                float(lane.get("length")),
-                float(lane.get("speed")),
-                _parse_shape(lane.get("shape")),
-                float(lane.get("width", _SUMO_DEFAULT_LANE_WIDTH_M)),
-            )
+            raw[lane.get("id")] = _lane_record(lane, edge_id, path)
     for conn in root.iter("connection"):
         if conn.get("via"):
             via_from[conn.get("via")] = conn.get("from")
@@ -130,5 +160,7 @@ def load_frame(net_path: str | Path) -> NetFrame:
             lane_id, edge_id, index, length, speed, shape[0], shape[-1], projected_start, road, width
         )
     accel = f"{MERGE_ZONE}_0"
+    if accel not in lanes or lanes[accel].edge_id != MERGE_ZONE:
+        raise ConfigError("net_file", str(path), f"a rampmerge network whose {MERGE_ZONE} has lane {accel}")
     main_in_zone = tuple(sorted(lid for lid, info in lanes.items() if info.edge_id == MERGE_ZONE and info.index > 0))
     return NetFrame(lanes, accel, main_in_zone, lanes[accel].end_xy[0], ramp_lanes)

@@ -13,6 +13,7 @@ everything after it (GAE, loss, buffer, optimiser) is TorchRL's.
 from __future__ import annotations
 
 import csv
+import io
 import logging
 import time
 from collections.abc import Callable
@@ -27,10 +28,13 @@ from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import ClipPPOLoss
 
+from rampmerge.atomic import write_bytes_atomic, write_text_atomic
 from rampmerge.config_io import require
+from rampmerge.errors import ConfigError
 from rampmerge.rl.advantage import compute_advantages, flatten_valid, make_gae
 from rampmerge.rl.collector import collect_with_collector
 from rampmerge.rl.cursor import EnvCursor, Rollout
+from rampmerge.rl.export import load_checkpoint
 from rampmerge.rl.models import LOG_PROB_KEY, OBS_KEY, NetworkConfig, build_actor, build_critic
 from rampmerge.rl.protocol import MergeEnv
 
@@ -38,6 +42,9 @@ log = logging.getLogger(__name__)
 
 CHECKPOINT_NAME = "checkpoint.pt"
 PROGRESS_NAME = "progress.csv"
+
+#: What a checkpoint must hold to resume from it (besides ``progress`` and the metadata).
+CHECKPOINT_KEYS = ("actor", "critic", "optimizer", "iteration", "env_steps", "episode", "torch_rng")
 
 
 @dataclass(frozen=True)
@@ -178,6 +185,8 @@ class PPOTrainer:
         self.optim = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
         self.iteration = 0
         self.env_steps = 0
+        self.progress: list[dict[str, float]] = []
+        """The progress row of every iteration so far; saved in the checkpoint (progress.csv is written from it)."""
         self.cursor = EnvCursor(env, cfg.seed)
 
     def learning_rate(self) -> float:
@@ -259,6 +268,7 @@ class PPOTrainer:
             "wall_s": time.perf_counter() - start,
         }
         log.info("iteration %d: %s", self.iteration, row)
+        self.progress.append(row)
         return row
 
     # -- checkpoints ---------------------------------------------------------------------------------------
@@ -271,23 +281,85 @@ class PPOTrainer:
             "env_steps": self.env_steps,
             "episode": self.cursor.episode,
             "torch_rng": torch.get_rng_state(),
+            "progress": [dict(row) for row in self.progress],
             **self.metadata,
         }
 
     def save(self, path: str | Path) -> None:
-        torch.save(self.state_dict(), Path(path))
+        """Write the checkpoint atomically: a kill at any instant leaves the previous checkpoint or this one,
+        never a truncated file (``torch.save`` to a path writes in place)."""
+        buffer = io.BytesIO()
+        torch.save(self.state_dict(), buffer)
+        write_bytes_atomic(Path(path), buffer.getvalue())
 
-    def load(self, path: str | Path) -> None:
-        """Resume: weights, optimiser, counters and torch's generator (episodes restart at the saved counter)."""
-        state = torch.load(Path(path), weights_only=True)
-        self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
-        self.optim.load_state_dict(state["optimizer"])
-        self.iteration = int(state["iteration"])
-        self.env_steps = int(state["env_steps"])
-        torch.set_rng_state(state["torch_rng"])
-        self.cursor.episode = int(state["episode"])
+    def load(self, path: str | Path, field: str = "checkpoint") -> bool:
+        """Resume: weights, optimiser, counters, progress rows and torch's generator (episodes restart at the
+        saved counter). A missing, truncated or foreign file is a :class:`ConfigError` naming ``field``."""
+        return self.load_state(load_checkpoint(path, field), path, field)
+
+    def load_state(self, state: dict[str, object], path: str | Path, field: str = "checkpoint") -> bool:
+        """Resume from a loaded checkpoint; one that does not fit this config is a :class:`ConfigError`.
+
+        Returns whether the checkpoint carried its progress rows (one written before they were saved in it
+        does not: :func:`train` then reads them from progress.csv)."""
+        missing = [key for key in CHECKPOINT_KEYS if key not in state]
+        if missing:
+            allowed = f"a checkpoint.pt written by rampmerge train (it has no {', '.join(missing)})"
+            raise ConfigError(field, str(path), allowed)
+        try:
+            self.actor.load_state_dict(state["actor"])
+            self.critic.load_state_dict(state["critic"])
+            self.optim.load_state_dict(state["optimizer"])
+            iteration = int(state["iteration"])
+            env_steps = int(state["env_steps"])
+            episode = int(state["episode"])
+            torch.set_rng_state(state["torch_rng"])
+        except (RuntimeError, KeyError, TypeError, ValueError) as exc:
+            reason = " ".join(str(exc).split())[:160]
+            raise ConfigError(field, str(path), f"a checkpoint of this config's networks ({reason})") from None
+        rows = state.get("progress")
+        if rows is not None and not (
+            isinstance(rows, list) and len(rows) <= iteration and all(isinstance(r, dict) for r in rows)
+        ):
+            allowed = f"a checkpoint whose progress holds a row per iteration ({iteration})"
+            raise ConfigError(field, str(path), allowed)
+        self.iteration = iteration
+        self.env_steps = env_steps
+        self.progress = [] if rows is None else [dict(r) for r in rows]
+        self.cursor.episode = episode
         self.cursor.next_episode()
+        return rows is not None
+
+
+def progress_csv_text(rows: list[dict[str, float]]) -> str:
+    """progress.csv of ``rows``: a header of the first row's keys, then one line per row (the csv module's
+    ``\\r\\n`` line ends, as the file has always had)."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def read_progress_rows(path: Path, up_to_iteration: int, field: str) -> list[dict[str, float]]:
+    """The rows of a progress.csv up to ``up_to_iteration``, for a checkpoint written before checkpoints carried
+    their rows (the file was appended before the checkpoint was saved, so a kill in between left an extra row)."""
+    if not path.is_file():
+        return []
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            rows = [{key: float(value) for key, value in row.items()} for row in csv.DictReader(fh)]
+        kept = [row for row in rows if row["iteration"] <= up_to_iteration]
+    except (OSError, UnicodeDecodeError, csv.Error, KeyError, TypeError, ValueError):
+        raise ConfigError(field, str(path), "a progress.csv written by rampmerge train") from None
+    return kept
+
+
+def remove_stale_temporaries(folder: Path, names: tuple[str, ...]) -> None:
+    """Remove what a killed atomic write of ``names`` left in ``folder`` (rampmerge.atomic's ``.NAME.*.tmp``)."""
+    for name in names:
+        for stale in folder.glob(f".{name}.*.tmp"):
+            stale.unlink(missing_ok=True)
 
 
 def train(
@@ -298,30 +370,42 @@ def train(
     on_iteration: Callable[[dict[str, float]], None] | None = None,
     on_save: Callable[[PPOTrainer], None] | None = None,
     metadata: dict[str, float] | None = None,
+    on_start: Callable[[], None] | None = None,
+    checkpoint_field: str = "checkpoint",
 ) -> PPOTrainer:
-    """Train for ``cfg.iterations`` updates, appending to ``progress.csv`` and saving ``checkpoint.pt`` each time.
+    """Train for ``cfg.iterations`` updates, saving ``checkpoint.pt`` and ``progress.csv`` after each.
 
-    With ``resume`` and an existing checkpoint in ``out_dir``, continues from it (the CSV is appended).
-    ``on_iteration`` receives each row (the CLI drives its progress bar from it); ``on_save`` receives the
-    trainer after each checkpoint (e.g. to export the actor); ``metadata`` is saved in every checkpoint.
+    With ``resume`` and an existing checkpoint in ``out_dir``, continues from it. ``on_iteration`` receives each
+    row (the CLI drives its progress bar from it); ``on_save`` receives the trainer after each checkpoint (e.g.
+    to export the actor); ``metadata`` is saved in every checkpoint; ``on_start`` is called once the checkpoint
+    (if any) has been accepted, before the first iteration. An unusable checkpoint is a :class:`ConfigError`
+    naming ``checkpoint_field``, raised before anything is written.
+
+    Kill safety: the checkpoint is the commit point and carries every progress row. Each iteration writes it
+    atomically, then progress.csv atomically from its rows, then calls ``on_save``. A kill at any instant
+    leaves the previous checkpoint or the new one, each complete, and a progress.csv of the checkpoint's rows
+    or of all but its last; a resumed run rewrites progress.csv from the checkpoint before it goes on.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    trainer = PPOTrainer(env_factory(), cfg, metadata)
     ckpt = out / CHECKPOINT_NAME
-    if resume and ckpt.is_file():
-        trainer.load(ckpt)
-        log.info("resumed from %s at iteration %d", ckpt, trainer.iteration)
     progress = out / PROGRESS_NAME
+    # the file is read before the environment starts, so a bad one is refused at once
+    state = load_checkpoint(ckpt, checkpoint_field) if resume and ckpt.is_file() else None
+    trainer = PPOTrainer(env_factory(), cfg, metadata)
+    if state is not None:
+        if not trainer.load_state(state, ckpt, checkpoint_field):  # from before checkpoints carried their rows
+            trainer.progress = read_progress_rows(progress, trainer.iteration, checkpoint_field)
+        log.info("resumed from %s at iteration %d", ckpt, trainer.iteration)
+    remove_stale_temporaries(out, (CHECKPOINT_NAME, PROGRESS_NAME))
+    if on_start is not None:
+        on_start()
+    if trainer.progress:  # the rows of the accepted checkpoint, whatever a kill left in the file
+        write_text_atomic(progress, progress_csv_text(trainer.progress))
     while trainer.iteration < cfg.iterations:
         row = trainer.iterate()
-        new_file = not progress.is_file()
-        with progress.open("a", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=list(row))
-            if new_file:
-                writer.writeheader()
-            writer.writerow(row)
         trainer.save(ckpt)
+        write_text_atomic(progress, progress_csv_text(trainer.progress))
         if on_save is not None:
             on_save(trainer)
         if on_iteration is not None:

@@ -9,7 +9,9 @@ The file has four parts, each validated like the rest of the config (unknown key
 
 Outputs in ``--out``: ``progress.csv`` (one row per iteration), ``checkpoint.pt`` (after every iteration,
 ``torch.save(state_dict)``, loaded with ``weights_only=True``; a rerun resumes from it), ``policy.npz`` (the
-exported actor, rewritten after every iteration) and ``train_config.toml`` (the resolved config).
+exported actor, rewritten after every iteration) and ``train_config.toml`` (the resolved config). Every one is
+written atomically, in the order checkpoint, progress, policy (see :func:`rampmerge.rl.ppo.train`), so a kill
+at any instant leaves complete files that a rerun resumes from.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from rampmerge.atomic import write_text_atomic
 from rampmerge.config import ExperimentConfig
 from rampmerge.config_io import from_mapping, load_toml, require, to_mapping
 from rampmerge.rl.parallel_env import ParallelMergeEnv, _AutoReset
@@ -26,6 +29,7 @@ from rampmerge.rl.ppo import PPOConfig
 from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
 
 POLICY_NAME = "policy.npz"
+CONFIG_NAME = "train_config.toml"
 
 
 @dataclass(frozen=True)
@@ -62,16 +66,22 @@ def env_factory(cfg: TrainConfig) -> Any:
     return lambda: ParallelMergeEnv(factory, cfg.workers)
 
 
-def train_from_config(cfg: TrainConfig, out_dir: Path, on_iteration=None) -> Path:
-    """Train (resuming from ``out_dir/checkpoint.pt`` if present) and export ``policy.npz``; returns its path."""
+def train_from_config(cfg: TrainConfig, out_dir: Path, on_iteration=None, field: str = "--out") -> Path:
+    """Train (resuming from ``out_dir/checkpoint.pt`` if present) and export ``policy.npz``; returns its path.
+
+    An unusable checkpoint in ``out_dir`` is a :class:`~rampmerge.errors.ConfigError` naming ``field`` (the
+    command's ``--out``), raised before any file is written."""
     import tomli_w
 
     from rampmerge.rl import ppo
     from rampmerge.rl.export import export_actor_npz
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "train_config.toml").write_text(tomli_w.dumps(_plain(to_mapping(cfg))))
     policy = out_dir / POLICY_NAME
+
+    def start() -> None:  # once the checkpoint (if any) is accepted
+        ppo.remove_stale_temporaries(out_dir, (POLICY_NAME, CONFIG_NAME))
+        write_text_atomic(out_dir / CONFIG_NAME, tomli_w.dumps(_plain(to_mapping(cfg))))
 
     made: list = []
 
@@ -90,6 +100,8 @@ def train_from_config(cfg: TrainConfig, out_dir: Path, on_iteration=None) -> Pat
             on_iteration=on_iteration,
             on_save=lambda t: export_actor_npz(t.actor, cfg.ppo.network, policy, gap_scale),
             metadata={"observation_gap_scale_m": gap_scale},
+            on_start=start,
+            checkpoint_field=field,
         )
     finally:
         for env in made:

@@ -15,11 +15,18 @@ from rampmerge.atomic import write_text_atomic
 
 logger = logging.getLogger(__name__)
 
+MAX_PDR_VEHICLES = 2000
+"""Vehicles on the PDR ring at most (``--density`` x ``--length-m``). The sidelink engine keeps state per pair
+of vehicles (distances, shadowing, received powers), so its memory grows with the square of the count:
+measured peaks 0.26 GB at 1000 vehicles, 0.55 GB at 2000 and 2.4 GB at 4000 (100 000 would need terabytes:
+it died in a MemoryError). 2000 stays well under 1 GB; the validation experiment itself has 200 (0.1 veh/m
+on 2 km), and the PDR is measured out to 500 m, which a 2 km ring at up to 1 veh/m already covers."""
+
 
 def add_parser(subparsers: Any) -> None:
     """Add the `v2x` command group (with `pdr`) to an argparse subparsers object."""
     v2x = subparsers.add_parser("v2x", help="C-V2X Mode 4 sidelink experiments")
-    sub = v2x.add_subparsers(dest="v2x_command", required=True)
+    sub = v2x.add_subparsers(dest="v2x_command", required=True, metavar="COMMAND")
     pdr = sub.add_parser("pdr", help="PDR vs distance on a straight highway (validation experiment)")
     pdr.add_argument("--density", type=float, default=0.1, help="vehicles per metre of road, all lanes (0.1)")
     pdr.add_argument("--lanes", type=int, default=3, help="lanes (3)")
@@ -56,6 +63,9 @@ def _build_pdr(args: argparse.Namespace):
     highway = HighwayConfig(
         density_veh_per_m=args.density, lanes=args.lanes, length_m=args.length_m, speed_mps=args.speed_mps
     )
+    vehicles = highway.vehicles
+    allowed = f"at most {MAX_PDR_VEHICLES} vehicles on the ring (--density x --length-m gives {vehicles})"
+    require(vehicles <= MAX_PDR_VEHICLES, "--density", args.density, allowed)
     t2 = args.t2 if args.t2 is not None else min(100, args.rri_ms)
     sidelink = SidelinkConfig(
         mac=MacConfig(

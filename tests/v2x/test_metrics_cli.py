@@ -93,3 +93,17 @@ def test_pdr_cli_rejects_bad_flags_without_output(tmp_path, extra):
     with pytest.raises(ConfigError):
         args.func(args)
     assert not out.exists()
+
+
+def test_pdr_vehicle_count_is_bounded_at_its_edge_before_any_memory_is_taken(tmp_path):
+    """density x length beyond MAX_PDR_VEHICLES is refused by _build_pdr (100 000 vehicles died in a MemoryError)."""
+    from rampmerge.v2x.cli import MAX_PDR_VEHICLES, _build_pdr
+
+    edge = parse(["v2x", "pdr", "--density", "1", "--length-m", str(MAX_PDR_VEHICLES), "--out", str(tmp_path)])
+    highway, _ = _build_pdr(edge)
+    assert highway.vehicles == MAX_PDR_VEHICLES
+    beyond = parse(["v2x", "pdr", "--density", "1", "--length-m", "100000", "--out", str(tmp_path / "o")])
+    with pytest.raises(ConfigError) as info:
+        beyond.func(beyond)
+    assert info.value.field == "--density" and "100000" in info.value.allowed
+    assert not (tmp_path / "o").exists()
