@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from rampmerge.atomic import write_text_atomic
+from rampmerge.v2x.config import SCHEMES
 
 logger = logging.getLogger(__name__)
 
@@ -44,7 +45,7 @@ def add_parser(subparsers: Any) -> None:
     pdr.add_argument("--environment-height-m", type=float, default=1.0)
     pdr.add_argument("--noise-figure-db", type=float, default=9.0)
     pdr.add_argument("--power-floor-dbm", type=float, default=-90.5)
-    pdr.add_argument("--scheme", default="standard", help="standard, enhanced, enhanced-resource or random")
+    pdr.add_argument("--scheme", default="standard", help="MAC scheme: " + ", ".join(SCHEMES))
     pdr.add_argument("--duration", type=float, default=5.0, help="measured seconds after warm-up (5)")
     pdr.add_argument("--warmup", type=float, default=1.0, help="warm-up seconds (1)")
     pdr.add_argument("--seed", type=int, default=1)
