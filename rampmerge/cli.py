@@ -65,6 +65,8 @@ def _out_dir(text: str) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    import signal
+
     from rampmerge.config import load_config
     from rampmerge.sim.runner import run_to_folder
 
@@ -73,7 +75,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, gui=True))
     seed = _seed(args.seed)
     out = _out_dir(args.out)
-    summary = run_to_folder(config, seed, out, log_beliefs=args.log_beliefs)
+
+    def on_sigterm(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt  # like Ctrl-C: run_to_folder removes its temporary folder, the old run stays
+
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        summary = run_to_folder(config, seed, out, log_beliefs=args.log_beliefs)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     print(
         f"seed {seed}: {summary['n_vehicles']} vehicles, {summary['merges']}/{summary['n_merging_vehicles']} merged, "
         f"{summary['collisions']} collisions, {summary['emergency_brakes']} emergency brakes, "

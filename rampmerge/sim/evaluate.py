@@ -164,9 +164,12 @@ def aggregate(rows: list[dict[str, object]]) -> dict[str, float]:
 
 
 def write_evaluation(out_dir: Path, rows: list[dict[str, object]], agg: dict[str, float], meta: dict) -> None:
+    """Each table atomically; ``evaluation.csv`` (the marker of a finished evaluation) is removed first and
+    written last, so a kill in between leaves the episodes without it (incomplete), never beside an old one."""
     import pandas as pd
 
     from rampmerge.sim.outputs import write_csv
 
+    (out_dir / "evaluation.csv").unlink(missing_ok=True)
     write_csv(out_dir / "evaluation_episodes.csv", pd.DataFrame(rows))
     write_csv(out_dir / "evaluation.csv", pd.DataFrame([{**meta, **agg}]))

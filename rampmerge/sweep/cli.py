@@ -1,14 +1,18 @@
 """``rampmerge sweep FILE --out DIR``: parse, validate, run, report. Imports nothing heavy at module level.
 
 Exit codes: 0 every run succeeded, 1 some runs failed (their count is printed; details in failures.csv),
-2 bad input (nothing was run), 130 interrupted (whole results so far are kept; rerun to resume).
+2 bad input: found before anything ran, or every failed run failed on it (a cell that validates but cannot be
+run, e.g. a density whose vehicles do not fit; the first such error is printed), 130 interrupted (whole
+results so far are kept; rerun to resume).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import signal
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +40,20 @@ def add_parser(subparsers: Any) -> None:
 
 def _on_sigterm(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt  # a batch scheduler's SIGTERM stops the sweep like Ctrl-C: whole results only
+
+
+def bad_input_error(source: str, failures: Sequence[Any], n_runs: int, table: Path) -> Exception:
+    """The one-line error of a sweep whose every failure was bad input (RampmergeError in the runner): the
+    first failed run's (by cell, then seed), as the CLI prints a ConfigError, with the count."""
+    from rampmerge.errors import RampmergeError
+
+    first = min(failures, key=lambda f: (f.plan.cell_id, f.plan.seed))
+    message = re.sub(r"^[A-Za-z_]\w*: ", "", first.error)  # "ConfigError: field: ..." -> "field: ..."
+    cell = ", ".join(f"{k}={v!r}" for k, v in first.plan.cell) or "the base config"
+    return RampmergeError(
+        f"{source}: cell {first.plan.cell_id} ({cell}), seed {first.plan.seed}: {message} "
+        f"[{len(failures)} of {n_runs} runs failed on bad input; see {table}]"
+    )
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -87,6 +105,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
+    if result.n_failed and all(f.user_error for f in result.failures):
+        raise bad_input_error(spec.source, result.failures, result.n_runs, args.out / spec.tables.failures)
     if result.n_failed:
         print(
             f"{result.n_failed} of {result.n_runs} runs failed ({ran}); see {args.out / spec.tables.failures}",

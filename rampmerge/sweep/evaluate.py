@@ -24,7 +24,7 @@ from rampmerge.errors import RampmergeError
 from rampmerge.sweep.execute import RunOutcome
 from rampmerge.sweep.runners import get_runner
 from rampmerge.sweep.spec import SweepSpec, plan_runs
-from rampmerge.sweep.sweep import check_options, execute_plans, locked
+from rampmerge.sweep.sweep import check_options, execute_plans, locked, remove_stale_temporaries
 
 if TYPE_CHECKING:
     from rampmerge.config import ExperimentConfig
@@ -32,6 +32,10 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 RUNNER = "evaluate"
+EVALUATION_TABLES = ("evaluation_episodes.csv", "evaluation.csv")
+"""The tables ``rampmerge evaluate`` writes into ``out`` (``rampmerge.sim.evaluate.write_evaluation``), each
+atomically, ``evaluation.csv`` removed first and written last: without it the folder holds no finished
+evaluation."""
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,7 @@ def run_evaluation(
             progress(outcome, done, total)
 
     with locked(out):
+        remove_stale_temporaries(out, list(EVALUATION_TABLES))
         done = execute_plans(
             spec,
             out,

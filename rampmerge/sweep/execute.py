@@ -13,6 +13,11 @@ Crash isolation with chunks: a run that was in flight when its worker died or ti
 a fresh process, unless it was the first run of its process (then it already ran alone) and its failure is
 final. So a failure is only ever recorded for a run that failed by itself, the finished runs of a chunk stay
 finished, and the tables do not depend on the chunk size.
+
+A local worker dies with the sweep that started it (``prctl(PR_SET_PDEATHSIG)`` on Linux, a watchdog thread
+elsewhere): a worker of a SIGKILLed sweep must not go on writing results that nobody will collect, into a
+folder that a rerun may already be using. A failure's one-line error carries the last line the run printed
+(``worker.log``) where the exception alone does not say why (libsumo's "Process Error" hides SUMO's message).
 """
 
 from __future__ import annotations
@@ -153,6 +158,10 @@ def execute_run(task: Mapping[str, Any], redirect_output: bool = True) -> dict[s
         return {"status": "ok", "summary": record}
     except Exception as exc:
         line = " ".join(f"{type(exc).__name__}: {exc}".split())
+        if redirect_output:  # the cause may be only in what the run printed (SUMO: "Process Error" + its stderr)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            line = _with_log_tail(line, folder)
         user_error = isinstance(exc, RampmergeError)
         _atomic_json(
             folder / ERROR_FILE, {"error": line, "user_error": user_error, "traceback": traceback.format_exc()}
@@ -160,14 +169,69 @@ def execute_run(task: Mapping[str, Any], redirect_output: bool = True) -> dict[s
         return {"status": "error", "error": line, "user_error": user_error}
 
 
+LOG_TAIL_CHARS = 300
+"""At most this much of ``worker.log``'s last line goes into a failure's one-line error."""
+
+
+def log_tail(folder: Path) -> str:
+    """The last non-blank line of the run's ``worker.log`` (its stdout/stderr), shortened; "" if none."""
+    try:
+        with open(folder / LOG_FILE, "rb") as fh:
+            fh.seek(max(0, fh.seek(0, os.SEEK_END) - 8192))
+            text = fh.read().decode("utf-8", errors="replace")
+    except OSError:
+        return ""
+    lines = [" ".join(line.split()) for line in text.splitlines()]
+    last = next((line for line in reversed(lines) if line), "")
+    return last if len(last) <= LOG_TAIL_CHARS else last[: LOG_TAIL_CHARS - 3] + "..."
+
+
+def _with_log_tail(line: str, folder: Path) -> str:
+    """``line`` with the last line the run printed, where that says more (e.g. why SUMO did not start)."""
+    tail = log_tail(folder)
+    return f"{line} (worker.log: {tail})" if tail and tail not in line else line
+
+
 def execute_chunk(tasks: list[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """Run ``tasks`` one after the other in this process (a Ray task); each writes its own marker."""
     return [execute_run(task) for task in tasks]
 
 
-def _worker_main(conn: Connection, task: Mapping[str, Any]) -> None:
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """End this worker when the sweep that started it dies, however it dies (SIGKILL, OOM killer): a worker
+    of a dead sweep would go on writing results into a folder that a rerun may already be using.
+
+    Linux: the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``; checked against a
+    parent that died before the call). Elsewhere: a daemon thread that polls the parent's pid."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            prctl = ctypes.CDLL(None, use_errno=True).prctl
+            armed = prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+        except (OSError, AttributeError):
+            armed = False
+        if armed:
+            if os.getppid() != parent_pid:  # the parent died before the call: nobody would signal us
+                os._exit(1)
+            return
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="rampmerge-parent-watch", daemon=True).start()
+
+
+def _worker_main(conn: Connection, task: Mapping[str, Any], parent_pid: int) -> None:
     """Entry point of a local worker process: run ``task``, report, and run what the parent sends next
-    until it sends ``None``. Ctrl-C is the parent's to handle (it terminates workers)."""
+    until it sends ``None``. Ctrl-C is the parent's to handle (it terminates workers); the worker dies with it."""
+    die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     next_task: Mapping[str, Any] | None = task
     while next_task is not None:
@@ -193,8 +257,10 @@ def _local_outcome(plan: RunPlan, folder: Path, exitcode: int | None) -> RunOutc
     except (OSError, ValueError, KeyError, TypeError):
         pass
     if exitcode is not None and exitcode < 0:
-        return RunOutcome(plan, "failed", "crash", f"worker process killed by {_signal_name(exitcode)}")
-    return RunOutcome(plan, "failed", "crash", f"worker process exited with code {exitcode} and no summary")
+        line = f"worker process killed by {_signal_name(exitcode)}"
+    else:
+        line = f"worker process exited with code {exitcode} and no summary"
+    return RunOutcome(plan, "failed", "crash", _with_log_tail(line, folder))
 
 
 def _stop(proc: multiprocessing.process.BaseProcess) -> None:
@@ -252,7 +318,7 @@ def run_local(
         parent_conn, child_conn = ctx.Pipe()
         proc = ctx.Process(
             target=_worker_main,
-            args=(child_conn, task_of(plan, out, run_target)),
+            args=(child_conn, task_of(plan, out, run_target), os.getpid()),
             daemon=True,
             name=f"rampmerge-run-{plan.run_id}",
         )

@@ -61,7 +61,7 @@ def resolve_target(target: str) -> Callable[..., Any]:
     return targets.resolve_target(target, "runner", "a registered runner name or a 'module:function' string")
 
 
-# ---- the built-in ``episode`` runner: one SUMO episode (rampmerge.sim.runner.run_to_folder) ----------------
+# ---- the built-in ``episode`` runner: one SUMO episode (rampmerge.sim.runner.write_run) --------------------
 
 
 def validate_episode(config: Mapping[str, Any]) -> dict[str, Any]:
@@ -86,11 +86,15 @@ def prepare_episode(configs: list[dict[str, Any]]) -> None:
 
 
 def run_episode(config: Mapping[str, Any], seed: int, out_dir: Path) -> dict[str, Any]:
-    """One headless SUMO episode; writes the episode's tables into ``out_dir`` (see ``rampmerge run``)."""
-    from rampmerge.config import config_from_dict
-    from rampmerge.sim.runner import run_to_folder
+    """One headless SUMO episode; writes the episode's tables into ``out_dir`` (see ``rampmerge run``).
 
-    return run_to_folder(config_from_dict(dict(config)), seed, out_dir)
+    In place (:func:`~rampmerge.sim.runner.write_run`), not swapped in as ``rampmerge run`` does: the run's
+    folder is the executor's, which empties it first, keeps ``run.json`` and ``worker.log`` in it, and writes
+    its ``summary.json`` marker only after this returns; a folder without the marker is not a result."""
+    from rampmerge.config import config_from_dict
+    from rampmerge.sim.runner import write_run
+
+    return write_run(config_from_dict(dict(config)), seed, out_dir)
 
 
 #: Episodes of the paper's scenario take ~0.5 s in a warm process and ~1.3 s with a fresh one, so SUMO

@@ -3,11 +3,20 @@
 Nothing is written and no process is started until every run's config has been validated. The output
 folder holds ``runs/<run_id>/`` (one per run), the merged tables, a copy of the sweep file
 (``sweep.toml``) and ``manifest.json``; a lock file keeps two sweeps from writing into it at once.
+
+Runs write only under ``runs/`` (each marked finished by its ``summary.json``, written last). The top-level
+files are rewritten together at the end: ``manifest.json`` is removed, the tables and ``sweep.toml`` are
+written (each atomically), and the manifest, naming their sha256 digests, is written last. So a sweep killed
+at any instant leaves the earlier invocation's top-level files, this one's, or none of a manifest
+(:func:`sweep_complete` is False: incomplete; the next invocation resumes from the markers).
 """
 
 from __future__ import annotations
 
 import fcntl
+import glob
+import hashlib
+import json
 import logging
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -20,12 +29,16 @@ from rampmerge.errors import ConfigError
 from rampmerge.sweep.execute import RunOutcome, read_summary, run_dir, run_local, run_ray, usable_cores
 from rampmerge.sweep.runners import get_runner
 from rampmerge.sweep.spec import RunPlan, SweepSpec, plan_runs, prepare_runs
-from rampmerge.sweep.tables import all_versions, git_commit, utc_now, write_manifest, write_tables
+from rampmerge.sweep.tables import all_versions, git_commit, manifest_text, table_texts, utc_now
 
 log = logging.getLogger(__name__)
 
 Backend = Literal["local", "ray"]
 LOCK_FILE = ".sweep.lock"
+MANIFEST_FILE = "manifest.json"
+SWEEP_COPY = "sweep.toml"
+TOP_FILES = (MANIFEST_FILE, SWEEP_COPY)
+"""Top-level files besides the tables (whose names the sweep file may set)."""
 
 
 @dataclass(frozen=True)
@@ -206,8 +219,7 @@ def _run_locked(
 ) -> SweepResult:
 
     started = utc_now()
-    if sweep_text is not None:
-        write_text_atomic(out / "sweep.toml", sweep_text.decode("utf-8"))
+    remove_stale_temporaries(out, [*TOP_FILES, spec.tables.runs, spec.tables.aggregate, spec.tables.failures])
     done = execute_plans(
         spec,
         out,
@@ -220,10 +232,11 @@ def _run_locked(
         progress=progress,
     )
     failures = list(done.failures)
-    write_tables(spec, out, plans, list(done.finished), [(f.plan, f.kind or "error", f.error) for f in failures])
+    texts = table_texts(spec, out, plans, list(done.finished), [(f.plan, f.kind or "error", f.error) for f in failures])
+    if sweep_text is not None:
+        texts[SWEEP_COPY] = sweep_text.decode("utf-8")
     result = SweepResult(out, len(plans), done.n_skipped, done.n_ok, len(failures), done.interrupted, done.failures)
-    write_manifest(
-        out / "manifest.json",
+    manifest = manifest_text(
         {
             "sweep_file": spec.source,
             "sweep_sha256": spec.sha256,
@@ -253,6 +266,43 @@ def _run_locked(
                 "aggregate": spec.tables.aggregate,
                 "failures": spec.tables.failures,
             },
-        },
+            "files_sha256": {name: hashlib.sha256(text.encode("utf-8")).hexdigest() for name, text in texts.items()},
+        }
     )
+    # The top-level files change together, everything computed beforehand so that this takes milliseconds:
+    # until here they are the earlier invocation's (runs write only under runs/); without manifest.json they
+    # are incomplete; the manifest, written last, names their digests.
+    (out / MANIFEST_FILE).unlink(missing_ok=True)
+    for name, text in texts.items():
+        write_text_atomic(out / name, text)
+    if sweep_text is None:  # an earlier invocation's copy would describe another sweep
+        (out / SWEEP_COPY).unlink(missing_ok=True)
+    write_text_atomic(out / MANIFEST_FILE, manifest)
     return result
+
+
+def remove_stale_temporaries(out: Path, names: list[str]) -> None:
+    """Remove the hidden temporary files that an atomic write of one of ``names`` left when it was killed
+    (``.<name>.XXXX.tmp``). Only under ``out``'s lock: no other writer is using them."""
+    for name in names:
+        for path in out.glob(f".{glob.escape(name)}.*.tmp"):
+            if path.is_file() and not path.is_symlink():
+                path.unlink(missing_ok=True)
+
+
+def sweep_complete(out: Path) -> bool:
+    """Whether ``out`` holds the whole top-level result of one invocation: a manifest whose digests match the
+    tables and the sweep copy beside it (an invocation killed while writing them leaves no manifest)."""
+    try:
+        manifest = json.loads((out / MANIFEST_FILE).read_text(encoding="utf-8"))
+        digests = manifest["files_sha256"]
+        names = list(manifest["tables"].values())
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return False
+    if not isinstance(digests, dict) or any(name not in digests for name in names):
+        return False
+    return all(isinstance(n, str) and (out / n).is_file() and file_sha256(out / n) == d for n, d in digests.items())
+
+
+def file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()

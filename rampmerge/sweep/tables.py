@@ -36,11 +36,11 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not (isinstance(value, float) and math.isnan(value))
 
 
-def _write(path: Path, columns: Sequence[str], rows: list[dict[str, Any]]) -> None:
+def _csv(columns: Sequence[str], rows: list[dict[str, Any]]) -> str:
     import pandas as pd
 
     frame = pd.DataFrame.from_records(rows, columns=list(columns)) if rows else pd.DataFrame(columns=list(columns))
-    write_text_atomic(path, frame.to_csv(index=False, lineterminator="\n"))
+    return frame.to_csv(index=False, lineterminator="\n")
 
 
 def runs_rows(finished: list[tuple[RunPlan, Mapping[str, Any]]]) -> tuple[list[str], list[dict[str, Any]]]:
@@ -130,6 +130,22 @@ def failure_rows(spec: SweepSpec, failures: list[tuple[RunPlan, str, str]], out:
     return [*RUN_COLUMNS, *keys, *FAILURE_COLUMNS], rows
 
 
+def table_texts(
+    spec: SweepSpec,
+    out: Path,
+    plans: list[RunPlan],
+    finished: list[tuple[RunPlan, Mapping[str, Any]]],
+    failures: list[tuple[RunPlan, str, str]],
+) -> dict[str, str]:
+    """The three tables' file names and CSV texts (built before any is written, so writing them is quick)."""
+    finished = sorted(finished, key=lambda f: (f[0].cell_id, f[0].seed))
+    return {
+        spec.tables.runs: _csv(*runs_rows(finished)),
+        spec.tables.aggregate: _csv(*aggregate_rows(spec, plans, finished)),
+        spec.tables.failures: _csv(*failure_rows(spec, failures, out)),
+    }
+
+
 def write_tables(
     spec: SweepSpec,
     out: Path,
@@ -137,10 +153,8 @@ def write_tables(
     finished: list[tuple[RunPlan, Mapping[str, Any]]],
     failures: list[tuple[RunPlan, str, str]],
 ) -> None:
-    finished = sorted(finished, key=lambda f: (f[0].cell_id, f[0].seed))
-    _write(out / spec.tables.runs, *runs_rows(finished))
-    _write(out / spec.tables.aggregate, *aggregate_rows(spec, plans, finished))
-    _write(out / spec.tables.failures, *failure_rows(spec, failures, out))
+    for name, text in table_texts(spec, out, plans, finished, failures).items():
+        write_text_atomic(out / name, text)
 
 
 def git_commit(folder: Path) -> dict[str, Any] | None:
@@ -178,7 +192,6 @@ def utc_now() -> str:
     return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
 
 
-def write_manifest(path: Path, manifest: Mapping[str, Any]) -> None:
-    from rampmerge.sim.outputs import write_manifest as write
-
-    write(path, manifest)
+def manifest_text(manifest: Mapping[str, Any]) -> str:
+    """``manifest.json``'s text, as ``rampmerge run`` writes its manifest (sorted keys, two-space indent)."""
+    return json.dumps(manifest, indent=2, sort_keys=True) + "\n"

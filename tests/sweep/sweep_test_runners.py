@@ -12,7 +12,7 @@ from rampmerge.errors import ConfigError
 from rampmerge.sweep.runners import RunnerSpec, register_runner
 
 DEFAULTS: dict[str, Any] = {"x": 1.0, "fail_seed": -1, "fail_how": "raise", "sleep_s": 0.0}
-FAIL_HOWS = ("raise", "kill", "hang")
+FAIL_HOWS = ("raise", "kill", "hang", "config")
 
 
 def validate_toy(config: dict[str, Any]) -> dict[str, Any]:
@@ -37,9 +37,22 @@ def run_toy(config: dict[str, Any], seed: int, out_dir: Path) -> dict[str, Any]:
             os.kill(os.getpid(), signal.SIGKILL)
         if config["fail_how"] == "hang":
             time.sleep(600)
+        if config["fail_how"] == "config":  # bad input that only the run finds (a config that validated)
+            raise ConfigError("x", config["x"], f"a value that seed {seed} can run with")
         raise RuntimeError(f"toy failure for seed {seed}")
     (out_dir / "toy.txt").write_text(f"{config['x']} {seed}\n")
     return {"seed": seed, "value": config["x"] * seed + 0.1, "count": seed, "label": "toy"}
+
+
+def run_sumo_missing_net(config: dict[str, Any], seed: int, out_dir: Path) -> dict[str, Any]:
+    """Start a real SUMO session on a net file that does not exist: libsumo raises "Process Error" and SUMO
+    says why on the process's stderr (as for any SUMO start failure)."""
+    from rampmerge.config import ExperimentConfig
+    from rampmerge.sim.session import SumoSession
+
+    with SumoSession(ExperimentConfig(), out_dir / "missing.net.xml", None, seed):  # type: ignore[arg-type]
+        pass
+    return {"value": 1.0}
 
 
 def register() -> None:
