@@ -11,10 +11,11 @@ import dataclasses
 import importlib
 import logging
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
 from rampmerge import __version__
 from rampmerge.errors import ConfigError, RampmergeError
@@ -234,14 +235,53 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _usage_error(message: str, prog: str) -> str:
+    """argparse's error ``message`` as the house's one line ``<argument>: <what is wrong>`` (no usage line)."""
+    message = " ".join(message.split())
+    help_hint = f"see {prog} --help"
+    if found := re.fullmatch(r"argument (\S+?): (.*)", message):
+        name = found.group(1).split("/")[-1]  # "-v/--verbose" -> "--verbose"
+        what = found.group(2)
+        if kind := re.fullmatch(r"invalid (int|float) value: (.*)", what):
+            what = f"{kind.group(2)} is invalid; allowed: {'an integer' if kind.group(1) == 'int' else 'a number'}"
+        return f"{name}: {what}"
+    if found := re.fullmatch(r"the following arguments are required: (.*)", message):
+        return f"{found.group(1)}: required by {prog} but missing ({help_hint})"
+    if found := re.fullmatch(r"unrecognized arguments: (.*)", message):
+        return f"{found.group(1).split()[0]}: unrecognized argument ({found.group(1)}; {help_hint})"
+    return f"{prog}: {message} ({help_hint})"
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors keep the CLI's contract: one line, ``error: <argument>: <message>``,
+    exit code 2 (argparse's own prints the usage before it: two lines). Sub-parsers are of this class too
+    (``add_subparsers`` makes them of the parser's own type); ``--help`` is argparse's."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"error: {_usage_error(message, self.prog)}\n")
+
+
+def _threads(text: str) -> int:
+    """``--threads``: 1 .. the machine's CPUs (torch.set_num_threads refuses 0; more threads than CPUs only
+    make the updates slower)."""
+    cpus = os.cpu_count() or 1
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= cpus:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid; allowed: an integer in [1, {cpus}] (the CPUs here)")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="rampmerge",
         description="On-ramp merging of automated vehicles over C-V2X Mode 4, on SUMO.",
     )
     parser.add_argument("--version", action="version", version=f"rampmerge {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
 
     run = sub.add_parser("run", help="run one headless episode and write its CSV tables")
     run.add_argument("--config", help="TOML config (default: the embedded paper scenario)")
@@ -264,7 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--out", required=True, help="run folder (resumes from its checkpoint.pt)")
     train.add_argument("--seed", help="override ppo.seed")
     train.add_argument("--iterations", type=int, help="override ppo.iterations")
-    train.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    train.add_argument("--threads", type=_threads, default=1, help="torch threads (default 1)")
     train.set_defaults(func=cmd_train)
 
     export = sub.add_parser("export", help="export a training checkpoint's actor to .npz (needs torch)")
