@@ -12,6 +12,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from rampmerge.errors import ConfigError
+
 FILE_MODE = 0o644
 """Permissions of written files: ``mkstemp`` creates 0600, but results are meant to be shared."""
 
@@ -36,3 +38,28 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
 def write_text_atomic(path: Path, text: str) -> None:
     """Write ``text`` as UTF-8 to ``path`` atomically; line endings are kept as given (no newline translation)."""
     write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def writable_folder(text: str | Path, field: str = "--out") -> Path:
+    """An output folder (``field``), checked before any work: an existing folder we can write into, or a path whose
+    nearest existing parent is one (so the command can create it). Probing writes and removes one hidden
+    entry; the folder itself is not created here, so a refused command leaves nothing behind."""
+    text = str(text)
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(field, text, "a folder (it exists as a file)")
+    existing = path
+    while not existing.is_dir():
+        if existing.exists() or existing.parent == existing:
+            raise ConfigError(field, text, f"a writable folder ({existing} is not a folder)")
+        existing = existing.parent
+    try:
+        if existing == path:
+            fd, probe = tempfile.mkstemp(prefix=".rampmerge-write-probe.", dir=path)
+            os.close(fd)
+            os.unlink(probe)
+        else:
+            os.rmdir(tempfile.mkdtemp(prefix=".rampmerge-write-probe.", dir=existing))
+    except OSError as exc:
+        raise ConfigError(field, text, f"a writable folder ({exc.strerror or exc} in {existing})") from None
+    return path

@@ -13,11 +13,11 @@ import logging
 import os
 import re
 import sys
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from rampmerge import __version__
+from rampmerge.atomic import writable_folder
 from rampmerge.errors import ConfigError, RampmergeError
 from rampmerge.v2x.config import SCHEMES
 
@@ -42,27 +42,8 @@ def _seed(text: str) -> int:
 
 
 def _out_dir(text: str) -> Path:
-    """``--out`` as a path, checked before any work: an existing folder we can write into, or a path whose
-    nearest existing parent is one (so the command can create it). Probing writes and removes one hidden
-    entry; the folder itself is not created here, so a refused command leaves nothing behind."""
-    path = Path(text)
-    if path.exists() and not path.is_dir():
-        raise ConfigError("--out", text, "a folder (it exists as a file)")
-    existing = path
-    while not existing.is_dir():
-        if existing.exists() or existing.parent == existing:
-            raise ConfigError("--out", text, f"a writable folder ({existing} is not a folder)")
-        existing = existing.parent
-    try:
-        if existing == path:
-            fd, probe = tempfile.mkstemp(prefix=".rampmerge-write-probe.", dir=path)
-            os.close(fd)
-            os.unlink(probe)
-        else:
-            os.rmdir(tempfile.mkdtemp(prefix=".rampmerge-write-probe.", dir=existing))
-    except OSError as exc:
-        raise ConfigError("--out", text, f"a writable folder ({exc.strerror or exc} in {existing})") from None
-    return path
+    """``--out`` checked before any work (:func:`rampmerge.atomic.writable_folder`)."""
+    return writable_folder(text, "--out")
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -167,6 +167,18 @@ CASES: dict[str, Case] = {
     "evaluate out in /proc": Case(
         ("evaluate", "--controller", "cacc-tp", "--seeds", "1", "--out", "/proc/rampmerge-no-such"), "--out"
     ),
+    "sweep out in /proc": Case(
+        (
+            "sweep",
+            str(Path(__file__).resolve().parents[1] / "experiments" / "demo_sweep_quick.toml"),
+            "--out",
+            "/proc/rampmerge-no-such",
+        ),
+        "--out",
+    ),
+    "v2x pdr out in /proc": Case(
+        ("v2x", "pdr", "--density", "0.05", "--duration", "0.2", "--out", "/proc/rampmerge-no-such"), "--out"
+    ),
     "evaluate no seeds": Case(("evaluate", "--controller", "cacc-tp", "--seeds", "0", "--out", "out"), "--seeds"),
     "nets name escapes --out": Case(("nets", "--out", "nets", "--name", "../escaped"), "--name"),
     "nets name with a folder": Case(("nets", "--out", "nets", "--name", "sub/ramp"), "--name"),

@@ -59,6 +59,7 @@ def bad_input_error(source: str, failures: Sequence[Any], n_runs: int, table: Pa
 def cmd_sweep(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from rampmerge.atomic import writable_folder
     from rampmerge.errors import ConfigError
     from rampmerge.sweep.spec import load_sweep
     from rampmerge.sweep.sweep import run_sweep
@@ -66,6 +67,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.address is not None and args.backend != "ray":
         raise ConfigError("--address", args.address, "only with --backend ray")
     spec = load_sweep(args.file)
+    writable_folder(args.out, "--out")
     bar: Any = None
 
     def progress(outcome: Any, done: int, total: int) -> None:

@@ -11,7 +11,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from rampmerge.atomic import write_text_atomic
+from rampmerge.atomic import writable_folder, write_text_atomic
 from rampmerge.v2x.config import SCHEMES
 
 logger = logging.getLogger(__name__)
@@ -129,11 +129,7 @@ def run_pdr(args: argparse.Namespace) -> int:
     from rampmerge.v2x.sidelink import SidelinkEngine
 
     highway_cfg, sidelink_cfg = _build_pdr(args)
-    out: Path = args.out
-    if out.exists() and not out.is_dir():
-        from rampmerge.errors import ConfigError
-
-        raise ConfigError("--out", str(out), "a folder (it exists and is a file)")
+    out: Path = writable_folder(args.out, "--out")
     mobility_seed, engine_seed = pdr_streams(args.seed)
     highway = Highway(highway_cfg, np.random.default_rng(mobility_seed))
     warmup_ms = round(args.warmup * 1000)
