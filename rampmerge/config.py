@@ -235,33 +235,38 @@ class TrafficConfig:
 #: this bound keeps a run within ~2.5 GB. The platoon start reaches it only with a ~36 km adjusting area.
 MAX_VEHICLES_PER_RUN = 10_000
 
+#: With V2X beliefs the sidelink engine and the V2X provider keep state per pair of the vehicles that ever joined
+#: (interferers included), so memory grows with the square of the count: ``rampmerge v2x pdr`` measured 0.55 GB
+#: at 2000 vehicles and 2.4 GB at 4000. The paper's scenario has ~15 vehicles and 0-40 interferers.
+MAX_V2X_VEHICLES_PER_RUN = 2_000
 
-def check_inflow_count(traffic: TrafficConfig, duration_s: float) -> None:
-    """Refuse an inflow run whose expected arrivals exceed :data:`MAX_VEHICLES_PER_RUN` (the rate is bounded
-    by lane capacity already, so the duration is what makes the count too large)."""
+
+def check_inflow_count(traffic: TrafficConfig, duration_s: float, limit: int = MAX_VEHICLES_PER_RUN) -> None:
+    """Refuse an inflow run whose expected arrivals exceed ``limit`` (the rate is bounded by lane capacity
+    already, so the duration is what makes the count too large)."""
     roads = int(traffic.main_road) + int(traffic.merge_road)
-    longest_s = MAX_VEHICLES_PER_RUN * 3600.0 / (roads * traffic.inflow_veh_per_h)
+    longest_s = limit * 3600.0 / (roads * traffic.inflow_veh_per_h)
     require(
         duration_s <= longest_s,
         "sim.duration_s",
         duration_s,
         f"<= {longest_s:.0f} s at traffic.inflow_veh_per_h = {traffic.inflow_veh_per_h:g} on {roads} road(s) "
-        f"(a run creates at most {MAX_VEHICLES_PER_RUN} vehicles)",
+        f"(a run creates at most {limit} vehicles)",
     )
 
 
-def check_platoon_count(traffic: TrafficConfig, adjusting_length_m: float) -> None:
-    """Refuse a platoon start with more than :data:`MAX_VEHICLES_PER_RUN` vehicles at the densest draw (the
-    density is bounded by jam density already, so the adjusting area is what makes the count too large)."""
+def check_platoon_count(traffic: TrafficConfig, adjusting_length_m: float, limit: int = MAX_VEHICLES_PER_RUN) -> None:
+    """Refuse a platoon start with more than ``limit`` vehicles at the densest draw (the density is bounded by
+    jam density already, so the adjusting area is what makes the count too large)."""
     roads = int(traffic.main_road) + int(traffic.merge_road)
     n = roads * round(traffic.density_max_veh_per_km * adjusting_length_m / 1000.0)
-    longest_m = MAX_VEHICLES_PER_RUN * 1000.0 / (roads * traffic.density_max_veh_per_km)
+    longest_m = limit * 1000.0 / (roads * traffic.density_max_veh_per_km)
     require(
-        n <= MAX_VEHICLES_PER_RUN,
+        n <= limit,
         "geometry.adjusting_length_m",
         adjusting_length_m,
         f"<= {longest_m:.0f} m at traffic.density_max_veh_per_km = {traffic.density_max_veh_per_km:g} on "
-        f"{roads} road(s) (a run creates at most {MAX_VEHICLES_PER_RUN} vehicles)",
+        f"{roads} road(s) (a run creates at most {limit} vehicles)",
     )
 
 
@@ -448,10 +453,14 @@ class ExperimentConfig:
     ids, lanes, lengths, width and merge point; checked when a run resolves it, :mod:`rampmerge.nets.check`)."""
 
     def __post_init__(self) -> None:
+        # the count bounds the run's memory; the V2X provider's is quadratic in it (MAX_V2X_VEHICLES_PER_RUN)
+        limit = MAX_VEHICLES_PER_RUN
+        if self.beliefs.mode == "v2x":
+            limit = MAX_V2X_VEHICLES_PER_RUN - self.beliefs.interferers
         if self.traffic.mode == "inflow":
-            check_inflow_count(self.traffic, self.sim.duration_s)
+            check_inflow_count(self.traffic, self.sim.duration_s, limit)
         else:
-            check_platoon_count(self.traffic, self.geometry.adjusting_length_m)
+            check_platoon_count(self.traffic, self.geometry.adjusting_length_m, limit)
         require(
             self.vehicle.desired_speed_mps <= self.geometry.speed_limit_mps,
             "vehicle.desired_speed_mps",

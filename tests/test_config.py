@@ -78,3 +78,15 @@ def test_load_config_errors(tmp_path):
 def test_digest_is_stable_and_sensitive():
     assert ExperimentConfig().digest() == ExperimentConfig().digest()
     assert ExperimentConfig().digest() != config_from_dict({"sim": {"duration_s": 10.0}}).digest()
+
+
+def test_v2x_runs_have_a_lower_vehicle_cap_than_ground_truth_runs():
+    """The V2X provider keeps state per pair of vehicles: its cap (interferers included) is 2000, not 10 000."""
+    from rampmerge.config import MAX_V2X_VEHICLES_PER_RUN, MAX_VEHICLES_PER_RUN
+
+    # 3600 veh/h on 2 roads for 1800 s = 3600 vehicles: fine on ground truth, too many for V2X with 40 interferers
+    long_inflow = {"traffic": {"mode": "inflow", "inflow_veh_per_h": 3600}, "sim": {"duration_s": 1800}}
+    assert MAX_V2X_VEHICLES_PER_RUN < 3600 < MAX_VEHICLES_PER_RUN
+    config_from_dict(long_inflow)
+    with pytest.raises(ConfigError, match=r"^sim\.duration_s: .*at most 1960 vehicles"):
+        config_from_dict({**long_inflow, "beliefs": {"mode": "v2x", "interferers": 40}})
