@@ -54,17 +54,22 @@ class _AutoReset:
 
 def _worker(conn: Any, factory: Callable[[], Any], worker: int) -> None:
     env = _AutoReset(factory(), worker)
-    conn.send((env.n_slots, env.obs_dim))
-    while True:
-        cmd, arg = conn.recv()
-        if cmd == "reset":
-            conn.send(env.reset(arg))
-        elif cmd == "step":
-            conn.send(env.step(arg))
-        else:
-            env.env.close()
-            conn.send(None)
-            return
+    try:
+        conn.send((env.n_slots, env.obs_dim))
+        while True:
+            cmd, arg = conn.recv()
+            if cmd == "reset":
+                conn.send(env.reset(arg))
+            elif cmd == "step":
+                conn.send(env.step(arg))
+            else:
+                env.env.close()
+                conn.send(None)
+                return
+    except (EOFError, BrokenPipeError):
+        # the trainer is gone (killed, or crashed): its end of the pipe closed, so this worker ends with it at
+        # its next message, quietly (its SUMO session ends with the process)
+        return
 
 
 class ParallelMergeEnv:
