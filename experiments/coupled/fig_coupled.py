@@ -22,6 +22,7 @@ from rampmerge.figures import fail, figure_parser, pyplot, save_png
 from rampmerge.sim.outputs import write_csv
 from rampmerge.stats import describe
 from rampmerge.sweep.paired import paired_differences
+from rampmerge.sweep.sweep import sweep_complete
 from rampmerge.v2x.config import SCHEMES
 
 #: "beliefs" is the label of a cell's belief provider: "perfect", or the MAC scheme of the V2X provider.
@@ -108,6 +109,11 @@ def main() -> int:
     runs_csv = args.sweep_dir / "runs.csv"
     if not runs_csv.is_file():
         return fail(f"sweep_dir: {runs_csv} does not exist; allowed: the --out folder of a finished sweep")
+    if not sweep_complete(args.sweep_dir):
+        return fail(
+            f"sweep_dir: {args.sweep_dir} holds an unfinished sweep (its tables do not match its manifest); "
+            "allowed: a finished sweep (rerun `rampmerge sweep` into it to finish it)"
+        )
     runs = with_belief_label(pd.read_csv(runs_csv))
     table = cell_table(runs)
     write_csv(args.sweep_dir / "coupled_table.csv", table)
