@@ -1,0 +1,153 @@
+"""``rampmerge plot``, ``rampmerge compare`` and ``rampmerge config show``: parse, validate, report. Imports
+nothing heavy at module level (pandas and matplotlib load inside the command functions)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+RUN_HEADLINE = (
+    "n_vehicles",
+    "merges",
+    "collisions",
+    "emergency_brakes",
+    "mean_speed_mps",
+    "throughput_veh_per_h",
+    "min_time_gap_s",
+    "min_ttc_s",
+    "objective_total",
+    "fuel_g",
+    "mean_aoi_ms",
+)
+"""Metrics that ``rampmerge compare`` prints for two runs (without ``--all``); the CSV holds every metric."""
+
+
+def add_parser(subparsers: Any) -> None:
+    """Add ``plot``, ``compare`` and ``config`` to the top-level subparsers."""
+    p = subparsers.add_parser(
+        "plot",
+        help="one run at a glance: x-t, y-t, speed, gap, TTC (and AoI with --log-beliefs) in one PNG",
+        description="Plot a finished run folder (rampmerge run --out DIR) into one PNG.",
+    )
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a finished run folder (holds summary.csv)")
+    p.add_argument("--out", default=None, help="PNG file to write (default: RUN_DIR/run.png)")
+    p.set_defaults(func=cmd_plot)
+
+    c = subparsers.add_parser(
+        "compare",
+        help="two run folders' metrics side by side, or two sweeps' paired differences (cell, seed) with CIs",
+        description="Compare two run folders (B - A per summary metric) or two finished sweep folders (runs "
+        "paired by cell and seed; per cell the mean paired difference B - A with its 95%% t-interval).",
+    )
+    c.add_argument("a", metavar="A", help="run or sweep folder (the reference)")
+    c.add_argument("b", metavar="B", help="run or sweep folder of the same kind")
+    c.add_argument("--out", default=None, help="CSV file to write the whole comparison to")
+    c.add_argument("--metrics", default=None, help="comma-separated metrics (default: all in the CSV)")
+    c.add_argument("--all", action="store_true", help="print every metric, not only the headline ones")
+    c.set_defaults(func=cmd_compare)
+
+    cfg = subparsers.add_parser("config", help="the embedded default config", description="Config tools.")
+    cfg_sub = cfg.add_subparsers(dest="config_command", metavar="{show}", required=True)
+    show = cfg_sub.add_parser(
+        "show",
+        help="print the default config as TOML, with units and the paper's values as comments",
+        description="Print the embedded default config as TOML (it loads back with --config).",
+    )
+    show.set_defaults(func=cmd_config_show)
+
+
+def _out_file(text: str | None, suffix: str) -> Path | None:
+    """An output file checked before any work: not a folder, with the suffix, in a folder we can write."""
+    from rampmerge.atomic import writable_folder
+    from rampmerge.errors import ConfigError
+
+    if text is None:
+        return None
+    path = Path(text)
+    if path.is_dir() or path.suffix.lower() != suffix:
+        raise ConfigError("--out", text, f"a {suffix} file path")
+    writable_folder(path.parent if str(path.parent) else ".", "--out")
+    return path
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from rampmerge.report.run_plot import load_run, plot_run
+
+    out = _out_file(args.out, ".png")
+    load_run(args.run_dir)  # refuses a folder that is not a finished run before matplotlib loads
+    if out is None:
+        from rampmerge.atomic import writable_folder
+
+        writable_folder(args.run_dir, "RUN_DIR")
+    print(f"wrote {plot_run(args.run_dir, out)}")
+    return 0
+
+
+def _num(value: Any) -> str:
+    value = float(value)
+    return "-" if math.isnan(value) else f"{value:.4g}"
+
+
+def _print_table(header: list[str], rows: list[list[str]]) -> None:
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    for row in [header, *rows]:
+        print(
+            "  ".join(
+                cell.rjust(w) if i else cell.ljust(w) for i, (cell, w) in enumerate(zip(row, widths, strict=True))
+            )
+        )
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from rampmerge.atomic import write_text_atomic
+    from rampmerge.errors import ConfigError
+    from rampmerge.report.compare import compare_runs, compare_sweeps, folder_kind
+
+    out = _out_file(args.out, ".csv")
+    metrics = None if args.metrics is None else [m.strip() for m in args.metrics.split(",") if m.strip()]
+    if metrics is not None and not metrics:
+        raise ConfigError("--metrics", args.metrics, "comma-separated metric names")
+    kind_a, kind_b = folder_kind(args.a, "A"), folder_kind(args.b, "B")
+    if kind_a != kind_b:
+        raise ConfigError("B", args.b, f"a {kind_a} folder like A")
+    if kind_a == "run":
+        table = compare_runs(args.a, args.b, metrics)
+        shown = table if args.all or metrics else table[table["metric"].isin(RUN_HEADLINE)]
+        rows = [[r.metric, _num(r.a), _num(r.b), _num(r.b_minus_a)] for r in shown.itertuples()]
+        _print_table(["metric", "A", "B", "B - A"], rows)
+    else:
+        result = compare_sweeps(args.a, args.b, metrics)
+        table = result.table
+        print(
+            f"paired {result.n_pairs} runs by {', '.join([*result.cell_keys, 'seed'])} "
+            f"(A: {result.n_a}, B: {result.n_b})"
+        )
+        for key, va, vb in result.differs:
+            print(f"  {key}: A {va}, B {vb}")
+        shown = table if args.all else table[table["metric"].isin(result.metrics)]
+        rows = [
+            [
+                *(str(r[k]) for k in result.cell_keys),
+                str(r["metric"]),
+                _num(r["mean_a"]),
+                _num(r["mean_b"]),
+                _num(r["mean"]),
+                f"[{_num(r['ci95_low'])}, {_num(r['ci95_high'])}]",
+                str(int(r["n"])),
+            ]
+            for _, r in shown.iterrows()
+        ]
+        _print_table([*result.cell_keys, "metric", "mean A", "mean B", "B - A", "95% CI", "n"], rows)
+    if out is not None:
+        write_text_atomic(out, table.to_csv(index=False))
+        print(f"wrote {out}")
+    return 0
+
+
+def cmd_config_show(args: argparse.Namespace) -> int:
+    from rampmerge.report.config_show import default_config_toml
+
+    print(default_config_toml(), end="")
+    return 0
