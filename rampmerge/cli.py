@@ -22,13 +22,13 @@ from rampmerge.errors import ConfigError, RampmergeError
 from rampmerge.v2x.config import SCHEMES
 
 if TYPE_CHECKING:
-    from rampmerge.config import ExperimentConfig
+    from rampmerge.config import ExperimentConfig, SimConfig
 
 log = logging.getLogger("rampmerge")
 
 #: Modules that each add sub-commands with ``add_parser(subparsers)``; each must import fast (no heavy deps
 #: at module level).
-SUBCOMMAND_MODULES = ("rampmerge.v2x.cli", "rampmerge.sweep.cli")
+SUBCOMMAND_MODULES = ("rampmerge.v2x.cli", "rampmerge.sweep.cli", "rampmerge.report.cli")
 
 
 def _seed(text: str) -> int:
@@ -46,15 +46,60 @@ def _out_dir(text: str) -> Path:
     return writable_folder(text, "--out")
 
 
+def _experiment_config(args: argparse.Namespace) -> ExperimentConfig:
+    """``--config`` (or the embedded default) with the ``--set key=value`` overrides, validated like the file."""
+    from rampmerge.config import config_from_dict, load_config
+    from rampmerge.config_io import apply_overrides, load_toml
+
+    if not args.set:
+        return load_config(args.config)
+    return config_from_dict(apply_overrides(load_toml(args.config) if args.config else {}, args.set))
+
+
+def _run_sim_options(args: argparse.Namespace, sim: SimConfig) -> dict[str, object]:
+    """The ``sim`` fields ``rampmerge run``'s own flags set (``--gui``, ``--delay``, ``--start``,
+    ``--sumo-output``, ``--sumo-option``), each checked under its flag's name."""
+    from rampmerge.sumo_tools import SUMO_OUTPUT_FILES, parse_sumo_option
+
+    changes: dict[str, object] = {}
+    if args.gui:
+        changes["gui"] = True
+    if args.delay is not None:
+        if not args.gui:
+            raise ConfigError("--delay", args.delay, "only with --gui")
+        if not 0.0 <= args.delay <= 60000.0:
+            raise ConfigError("--delay", args.delay, "0 .. 60000 (ms)")
+        changes["gui_delay_ms"] = args.delay
+    if args.start:
+        if not args.gui:
+            raise ConfigError("--start", True, "only with --gui")
+        changes["gui_start"] = True
+    if args.sumo_output is not None:
+        names = [name.strip() for name in args.sumo_output.split(",")]
+        if not all(name in SUMO_OUTPUT_FILES for name in names) or len(set(names)) != len(names):
+            raise ConfigError(
+                "--sumo-output", args.sumo_output, "a comma-separated list of " + ",".join(SUMO_OUTPUT_FILES)
+            )
+        changes["sumo_outputs"] = tuple(names)
+    for text in args.sumo_option:
+        parse_sumo_option(text, "--sumo-option")
+    if args.sumo_option:
+        changes["sumo_options"] = (*sim.sumo_options, *args.sumo_option)
+    return changes
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     import signal
 
-    from rampmerge.config import load_config
     from rampmerge.sim.runner import run_to_folder
 
-    config = load_config(args.config)
-    if args.gui:
-        config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, gui=True))
+    if args.gui:  # before anything starts: no folder, no SUMO
+        from rampmerge.sim.session import require_display
+
+        require_display("--gui")
+    config = _experiment_config(args)
+    if changes := _run_sim_options(args, config.sim):
+        config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, **changes))
     seed = _seed(args.seed)
     out = _out_dir(args.out)
 
@@ -71,7 +116,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{summary['collisions']} collisions, {summary['emergency_brakes']} emergency brakes, "
         f"mean speed {summary['mean_speed_mps']:.2f} m/s, objective {summary['objective_total']:.1f}"
     )
-    print(f"wrote {out}/{{trajectories,events,summary}}.csv, config.toml, manifest.json")
+    from rampmerge.sumo_tools import SUMO_OUTPUT_FILES
+
+    sumo_files = "".join(f", {SUMO_OUTPUT_FILES[name][1]}" for name in config.sim.sumo_outputs)
+    print(f"wrote {out}/{{trajectories,events,summary}}.csv, config.toml, manifest.json{sumo_files}")
     return 0
 
 
@@ -92,9 +140,14 @@ def cmd_nets(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     if args.iterations is not None and args.iterations < 1:  # 0 would train nothing yet report files written
         raise ConfigError("--iterations", args.iterations, "an integer >= 1")
-    from rampmerge.rl.train_sumo import load_train_config
+    from rampmerge.rl.train_sumo import TrainConfig, load_train_config
 
-    cfg = load_train_config(args.config)
+    if args.set:
+        from rampmerge.config_io import apply_overrides, from_mapping, load_toml
+
+        cfg = from_mapping(TrainConfig, apply_overrides(load_toml(args.config) if args.config else {}, args.set))
+    else:
+        cfg = load_train_config(args.config)
     if args.seed is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, seed=_seed(args.seed)))
     if args.iterations is not None:
@@ -156,7 +209,6 @@ def with_scheme(config: ExperimentConfig, scheme: str) -> ExperimentConfig:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     import platform
 
-    from rampmerge.config import load_config
     from rampmerge.sim.evaluate import FIRST_EVAL_SEED, aggregate, evaluation_config, write_evaluation
     from rampmerge.sweep.evaluate import run_evaluation
 
@@ -171,11 +223,13 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         raise ConfigError("--jobs", args.jobs, "an integer >= 1")
     out = _out_dir(args.out)
     policy = _npz_policy(args.policy, out) if args.policy else ""
-    config = evaluation_config(load_config(args.config), args.controller, policy, args.beliefs, args.shield)
+    config = evaluation_config(_experiment_config(args), args.controller, policy, args.beliefs, args.shield)
     if args.scheme is not None:
         config = with_scheme(config, args.scheme)
     seeds = list(range(first, first + args.seeds))
-    done = run_evaluation(config, seeds, out, jobs=args.jobs, chunk=args.chunk, timeout_s=args.timeout_s)
+    done = run_evaluation(
+        config, seeds, out, jobs=args.jobs, chunk=args.chunk, timeout_s=args.timeout_s, show_progress=not args.quiet
+    )
     ran = f"{len(done.rows) - done.n_skipped} ran, {done.n_skipped} already finished"
     if done.interrupted:
         print(f"interrupted: {ran}; rerun to resume ({out})", file=sys.stderr)
@@ -255,6 +309,9 @@ def _threads(text: str) -> int:
     return value
 
 
+SET_HELP = "override one config field, e.g. sim.duration_s=5 (a TOML value; repeatable; validated like the file)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="rampmerge",
@@ -268,7 +325,19 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--config", help="TOML config (default: the embedded paper scenario)")
     run.add_argument("--seed", required=True, help="root seed of the run (integer)")
     run.add_argument("--out", required=True, help="run folder to write")
-    run.add_argument("--gui", action="store_true", help="watch the run in sumo-gui")
+    run.add_argument("--gui", action="store_true", help="watch the run in sumo-gui (through TraCI; needs a display)")
+    run.add_argument("--delay", type=float, metavar="MS", help="with --gui: sumo-gui's delay between steps (ms)")
+    run.add_argument("--start", action="store_true", help="with --gui: start at once (no play button)")
+    run.add_argument(
+        "--sumo-output",
+        metavar="LIST",
+        help="SUMO's own outputs into the run folder: any of fcd,tripinfo,emission,summary",
+    )
+    run.add_argument(
+        "--sumo-option", action="append", default=[], metavar="KEY=VALUE",
+        help="pass --KEY VALUE to sumo (repeatable; not the options the toolkit sets: seed, step-length, ...)",
+    )  # fmt: skip
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
     run.add_argument(
         "--log-beliefs", action="store_true", help="also write beliefs.csv (one row per control instant and pair)"
     )
@@ -286,6 +355,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", help="override ppo.seed")
     train.add_argument("--iterations", type=int, help="override ppo.iterations")
     train.add_argument("--threads", type=_threads, default=1, help="torch threads (default 1)")
+    train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
     train.set_defaults(func=cmd_train)
 
     export = sub.add_parser("export", help="export a training checkpoint's actor to .npz (needs torch)")
@@ -305,8 +375,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     ev.add_argument("--chunk", type=int, help="seeds per worker process (default 20; a crash re-runs its seed alone)")
     ev.add_argument("--timeout-s", type=float, help="per-seed time limit in seconds (default: none)")
+    ev.add_argument("--quiet", action="store_true", help="no progress bar (also off when stderr is not a terminal)")
     ev.add_argument("--out", required=True, help="folder for evaluation.csv, evaluation_episodes.csv and runs/ "
                     "(rerunning into it skips finished seeds)")  # fmt: skip
+    ev.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
     ev.set_defaults(func=cmd_evaluate)
 
     for module_name in SUBCOMMAND_MODULES:

@@ -17,11 +17,13 @@ from rampmerge.config_io import from_mapping, load_toml, require, to_mapping
 from rampmerge.control.merge_config import MergeConfig
 from rampmerge.errors import ConfigError
 from rampmerge.nets.geometry import RampGeometry
+from rampmerge.sumo_tools import SUMO_OUTPUT_FILES, parse_sumo_option
 from rampmerge.v2x.config import SCHEMES, SidelinkConfig
 
 __all__ = ["ExperimentConfig", "MergeConfig", "config_from_dict", "load_config"]
 
 CaccGainReading = Literal["sumo-defaults", "paper-literal"]
+SumoOutput = Literal["fcd", "tripinfo", "emission", "summary"]
 
 
 @dataclass(frozen=True)
@@ -298,9 +300,32 @@ class SimConfig:
     or deceleration checks by SUMO; the loop itself bounds commands by a_max and the emergency
     deceleration): beliefs alone decide, and stale beliefs can cause collisions."""
     gui: bool = False
-    """Start sumo-gui instead of sumo (for watching; never needed)."""
+    """Watch the run in sumo-gui, driven through TraCI (same API as libsumo; needs a display and ``traci``)."""
+    gui_delay_ms: float = 0.0
+    """sumo-gui's ``--delay`` between steps (ms), 0 .. 60000; only with ``gui``."""
+    gui_start: bool = False
+    """sumo-gui's ``--start``: run at once instead of waiting for the play button; only with ``gui``."""
+    sumo_outputs: tuple[SumoOutput, ...] = ()
+    """SUMO's own outputs written by SUMO into the run folder: any of "fcd", "tripinfo", "emission", "summary"
+    (files ``sumo-fcd.xml``, ...; only ``rampmerge run`` and the sweep's ``episode`` runner write them)."""
+    sumo_options: tuple[str, ...] = ()
+    """Further ``sumo`` options as ``"KEY=VALUE"`` strings (``"time-to-teleport=-1"``), passed as ``--KEY VALUE``;
+    keys must be options of the installed sumo that the toolkit does not set itself (seed, step length, net,
+    routes, lateral resolution, collision action, outputs, ports: ``sumo_tools.TOOLKIT_SUMO_OPTIONS``)."""
 
     def __post_init__(self) -> None:
+        outputs = ", ".join(SUMO_OUTPUT_FILES)
+        for name in self.sumo_outputs:
+            require(name in SUMO_OUTPUT_FILES, "sim.sumo_outputs", name, f"any of {outputs}")
+        require(
+            len(set(self.sumo_outputs)) == len(self.sumo_outputs), "sim.sumo_outputs", list(self.sumo_outputs),
+            f"each of {outputs} at most once",
+        )  # fmt: skip
+        for option in self.sumo_options:
+            parse_sumo_option(option, "sim.sumo_options")
+        require(0.0 <= self.gui_delay_ms <= 60000.0, "sim.gui_delay_ms", self.gui_delay_ms, "0 .. 60000")
+        require(self.gui or self.gui_delay_ms == 0.0, "sim.gui_delay_ms", self.gui_delay_ms, "0 unless sim.gui")
+        require(self.gui or not self.gui_start, "sim.gui_start", self.gui_start, "false unless sim.gui")
         # SUMO steps below 10 ms resolve nothing the 100 ms control period acts on; above 1 s CACC is unstable.
         require(0.01 <= self.step_length_s <= 1.0, "sim.step_length_s", self.step_length_s, "0.01 .. 1.0")
         # A day of simulated time; in inflow mode the vehicle count bounds it further (MAX_VEHICLES_PER_RUN).

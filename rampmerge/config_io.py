@@ -8,12 +8,14 @@ Range checks live in each dataclass's ``__post_init__`` and raise :class:`Config
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
+import re
 import tomllib
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, TypeVar, get_args, get_origin, get_type_hints
 
@@ -147,3 +149,38 @@ def require(condition: bool, field: str, value: object, allowed: str) -> None:
     """Raise :class:`ConfigError` unless ``condition`` holds (for ``__post_init__`` range checks)."""
     if not condition:
         raise ConfigError(field, value, allowed)
+
+
+_OVERRIDE_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
+
+
+def apply_overrides(data: Mapping[str, Any], overrides: Sequence[str], field: str = "--set") -> dict[str, Any]:
+    """``data`` (a config file's table) with each ``"dotted.key=value"`` of ``overrides`` set, later ones winning.
+
+    The value is read as a TOML value (``5``, ``true``, ``"v2x"``, ``["fcd", "tripinfo"]``); a value that is no
+    TOML value is taken as a string, so ``beliefs.mode=v2x`` needs no quotes. The result is then validated like
+    the file itself (unknown keys, types, ranges) by whoever builds the config from it; a malformed override, or
+    one that would set a key inside a value that is not a table, is a :class:`ConfigError` naming ``field``."""
+    result = copy.deepcopy(dict(data))
+    for text in overrides:
+        key, sep, raw = text.partition("=")
+        key = key.strip()
+        if not sep or not _OVERRIDE_KEY.fullmatch(key):
+            raise ConfigError(field, text, "KEY=VALUE with KEY a dotted config field (e.g. sim.duration_s=5)")
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        *parents, leaf = key.split(".")
+        table = result
+        for i, name in enumerate(parents):
+            child = table.get(name)
+            if child is None:
+                child = table[name] = {}
+            elif isinstance(child, Mapping):
+                child = table[name] = dict(child)
+            else:
+                raise ConfigError(field, text, f"KEY=VALUE where {'.'.join(parents[: i + 1])} is a table of fields")
+            table = child
+        table[leaf] = value
+    return result

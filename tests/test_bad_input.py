@@ -78,6 +78,7 @@ FILES: dict[str, Callable[[], bytes | str]] = {
     "not_utf8.toml": lambda: b"\xff\xfe[sim]\nduration_s = 0.2\n",
     "utf16.toml": lambda: SHORT.encode("utf-16"),
     "syntax.toml": lambda: "[sim\n",
+    "sumo_seed.toml": lambda: SHORT + 'sumo_options = ["seed=3"]\n',
     "deep.toml": lambda: "a = " + "[" * 5000 + "]" * 5000 + "\n",
     "unknown_key.toml": lambda: "[traffic]\nunknown_key = 1\n",
     "negative.toml": lambda: "[traffic]\ndensity_min_veh_per_km = -5.0\n",
@@ -213,6 +214,28 @@ CASES: dict[str, Case] = {
     "net_file lane without shape": Case(
         run("net_shapeless.toml"), "net_file", ("net_shapeless.toml", "shapeless.net.xml")
     ),
+    # SUMO's own outputs and the --sumo-option passthrough (issue 18)
+    "sumo-output unknown": Case((*run("short.toml"), "--sumo-output", "fcd,lanes"), "--sumo-output", ("short.toml",)),
+    "sumo-option unknown key": Case((*run("short.toml"), "--sumo-option", "bogus=1"), "--sumo-option", ("short.toml",)),
+    "sumo-option seed": Case((*run("short.toml"), "--sumo-option", "seed=3"), "--sumo-option", ("short.toml",)),
+    "sumo-option step-length": Case(
+        (*run("short.toml"), "--sumo-option", "step-length=0.2"), "--sumo-option", ("short.toml",)
+    ),
+    "sumo-option net-file": Case((*run("short.toml"), "--sumo-option", "net-file=x"), "--sumo-option", ("short.toml",)),
+    "sumo-option malformed": Case(
+        (*run("short.toml"), "--sumo-option", "nokeyvalue"), "--sumo-option", ("short.toml",)
+    ),
+    "config sumo_options seed": Case(run("sumo_seed.toml"), "sim.sumo_options", ("sumo_seed.toml",)),
+    "delay without --gui": Case((*run("short.toml"), "--delay", "100"), "--delay", ("short.toml",)),
+    # --set overrides (issue 18), on run, evaluate and train
+    "set unknown key": Case((*run("short.toml"), "--set", "sim.bogus=1"), "sim.bogus", ("short.toml",)),
+    "set bad value": Case((*run("short.toml"), "--set", "sim.duration_s=abc"), "sim.duration_s", ("short.toml",)),
+    "set malformed": Case((*run("short.toml"), "--set", "nokeyvalue"), "--set", ("short.toml",)),
+    "set into a number": Case((*run("short.toml"), "--set", "sim.duration_s.x=1"), "--set", ("short.toml",)),
+    "evaluate set unknown key": Case(
+        ("evaluate", "--controller", "cacc-tp", "--seeds", "1", "--set", "sim.bogus=1", "--out", "out"), "sim.bogus"
+    ),
+    "train set unknown key": Case(("train", "--set", "ppo.bogus=1", "--out", "out"), "ppo.bogus"),
 }
 
 

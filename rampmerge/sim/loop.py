@@ -133,6 +133,7 @@ class Episode:
         specs: list[VehicleSpec] | None = None,
         log_beliefs: bool = False,
         takeover: MergeTakeover | None = None,
+        output_dir: Path | None = None,
     ) -> None:
         self.config = config
         self.frame = frame = load_frame(net_path)
@@ -152,7 +153,7 @@ class Episode:
             self.takeover = make_takeover(config)
         self.origin_of = {s.vehicle_id: s.origin for s in self.specs}
         self.result = EpisodeResult(self.specs)
-        self.session = SumoSession(config, net_path, frame, seeds.sumo_seed)
+        self.session = SumoSession(config, net_path, frame, seeds.sumo_seed, output_dir=output_dir)
         self.k = -1
         self.time_s = float("nan")
         self.truth: dict[str, VehicleState] = {}
@@ -361,15 +362,19 @@ def run_episode(
     on_step: Callable[[SumoSession, float], None] | None = None,
     specs: list[VehicleSpec] | None = None,
     log_beliefs: bool = False,
+    output_dir: Path | None = None,
 ) -> EpisodeResult:
     """Run one episode through the belief seam and return its records.
 
     ``beliefs`` defaults to the provider ``config.beliefs`` asks for. ``specs`` replaces the seeded traffic
     draw with a scripted set of vehicles. ``on_step(session, time_s)`` is called after each step's
     actuation (for tests and instrumentation; it must not command vehicles). ``log_beliefs`` keeps one
-    sample per (control instant, observer, target) for ``beliefs.csv``.
+    sample per (control instant, observer, target) for ``beliefs.csv``. ``output_dir`` is the folder SUMO
+    writes its own outputs into (``sim.sumo_outputs``; required when any are asked for).
     """
-    with Episode(config, seeds, net_path, beliefs=beliefs, specs=specs, log_beliefs=log_beliefs) as ep:
+    with Episode(
+        config, seeds, net_path, beliefs=beliefs, specs=specs, log_beliefs=log_beliefs, output_dir=output_dir
+    ) as ep:
         while ep.advance():
             ep.actuate()
             if on_step is not None:

@@ -22,6 +22,7 @@ from rampmerge.sim.belief_metrics import BELIEF_LOG_COLUMNS, belief_metrics, met
 from rampmerge.sim.loop import EVENT_COLUMNS, TRAJECTORY_COLUMNS, EpisodeResult, resolve_net, run_episode
 from rampmerge.sim.outputs import table, versions, write_csv, write_manifest, write_toml
 from rampmerge.sim.summary import SUMMARY_COLUMNS, summarize
+from rampmerge.sumo_tools import SUMO_OUTPUT_FILES
 
 
 def summary_of(config: ExperimentConfig, seed: int, result: EpisodeResult, traj: pd.DataFrame) -> dict[str, object]:
@@ -83,7 +84,15 @@ def summary_columns(config: ExperimentConfig) -> list[str]:
 
 #: The files of a run folder (``rampmerge run``), summary.csv last. An existing ``--out`` is replaced as a whole
 #: only if it holds nothing else, so a mistyped ``--out`` (a results folder, a home directory) is never deleted.
-RUN_FILES = ("trajectories.csv", "events.csv", "beliefs.csv", "config.toml", "manifest.json", "summary.csv")
+RUN_FILES = (
+    "trajectories.csv",
+    "events.csv",
+    "beliefs.csv",
+    *(file_name for _, file_name in SUMO_OUTPUT_FILES.values()),
+    "config.toml",
+    "manifest.json",
+    "summary.csv",
+)
 
 #: Markers in the names of a run's temporary siblings: ``.<name>.tmp-XXXX`` (the run being written; after the swap,
 #: the previous run on its way out) and ``.<name>.old-XXXX`` (the previous run, where the swap falls back to two
@@ -103,13 +112,14 @@ def write_run(config: ExperimentConfig, seed: int, folder: Path, log_beliefs: bo
 
     ``folder`` is the caller's to keep consistent: :func:`run_to_folder` gives it a private temporary folder that
     it renames into place; the sweep's ``episode`` runner the run's folder, which the executor empties first and
-    marks finished (``summary.json``) only after this returns."""
+    marks finished (``summary.json``) only after this returns. SUMO's own outputs (``sim.sumo_outputs``:
+    ``sumo-fcd.xml``, ...) are written by SUMO into ``folder`` during the episode."""
     seeds = split_seed(seed)
     net = resolve_net(config)
-    result = run_episode(config, seeds, net, log_beliefs=log_beliefs)
+    folder.mkdir(parents=True, exist_ok=True)  # before the episode: SUMO writes its own outputs into it
+    result = run_episode(config, seeds, net, log_beliefs=log_beliefs, output_dir=folder)
     traj = table(result.trajectory_rows, TRAJECTORY_COLUMNS)
     summary = summary_of(config, seed, result, traj)
-    folder.mkdir(parents=True, exist_ok=True)
     write_csv(folder / "trajectories.csv", traj)
     write_csv(folder / "events.csv", table(result.events, EVENT_COLUMNS))
     if log_beliefs:

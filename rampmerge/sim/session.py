@@ -1,4 +1,4 @@
-"""The SUMO session: the only module that calls libsumo.
+"""The SUMO session: the only module that calls libsumo (and, for sumo-gui, TraCI).
 
 libsumo runs one simulation per process and is not thread-safe; :class:`SumoSession` refuses a second
 live instance in the same process. Parallel work means processes (spawn).
@@ -7,23 +7,36 @@ Time convention: SUMO inserts and moves vehicles inside ``simulationStep``; afte
 already shows the next step's time. States read after a step are labelled with the step they belong to
 (``time_s = clock - step_length``), as SUMO's own fcd-output does, so vehicles inserted at t = 0 are seen
 at t = 0 exactly where they were drawn.
+
+Watching (``sim.gui``): libsumo runs no GUI, so the session then starts ``sumo-gui`` through the ``traci``
+package, whose module-level API has the same names (``start``, ``simulationStep``, ``vehicle.subscribe``, ...);
+the rest of the session does not know which of the two it drives. sumo-gui needs a display
+(:func:`require_display`) and quits at the end of the episode (``--quit-on-end``) so the run completes.
+
+SUMO's own outputs (``sim.sumo_outputs``) are written by SUMO into the ``output_dir`` the session is given
+(the run's folder; for ``rampmerge run`` its temporary folder until the run is complete). An FCD point is
+SUMO's front bumper in SUMO's coordinates: the paper's frame of ``trajectories.csv`` is SUMO's shifted by
+``-nets.geometry.SUMO_OFFSET_M`` (:func:`rampmerge.nets.frame.to_paper_xy`), and FCD speeds and angles are
+SUMO's (angle in degrees clockwise from north).
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import os
+import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 from rampmerge.beliefs.state import VehicleState
 from rampmerge.config import ExperimentConfig
-from rampmerge.errors import SumoError
+from rampmerge.errors import ConfigError, SumoError
 from rampmerge.nets.frame import NetFrame, heading_rad, to_paper_xy
 from rampmerge.nets.geometry import SUMO_OFFSET_M
 from rampmerge.sim.vtypes import VTYPE_ID, vtype_xml
-from rampmerge.sumo_tools import INSTALL_HINT, check_versions, sumo_binary
+from rampmerge.sumo_tools import INSTALL_HINT, SUMO_OUTPUT_FILES, check_versions, parse_sumo_option, sumo_binary
 from rampmerge.traffic import ROUTES, VehicleSpec
 
 log = logging.getLogger(__name__)
@@ -42,6 +55,25 @@ def _libsumo():
     return libsumo
 
 
+def _traci():
+    try:
+        import traci
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise SumoError(
+            f"traci is not importable ({exc}); sumo-gui runs through it: pip install traci==1.28.0"
+        ) from exc
+    return traci
+
+
+def require_display(field: str) -> None:
+    """Refuse (:class:`ConfigError` naming ``field``) where sumo-gui could not open a window: on Linux and the
+    BSDs without ``DISPLAY`` or ``WAYLAND_DISPLAY``. Called before anything starts, so no folder is made."""
+    if sys.platform in ("win32", "darwin"):
+        return
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise ConfigError(field, True, "only with a display (DISPLAY or WAYLAND_DISPLAY is not set here)")
+
+
 @dataclass(frozen=True, slots=True)
 class CollisionRecord:
     time_s: float
@@ -55,8 +87,17 @@ class CollisionRecord:
 class SumoSession:
     """One libsumo simulation of one episode."""
 
-    def __init__(self, config: ExperimentConfig, net_path: Path, frame: NetFrame, sumo_seed: int) -> None:
+    def __init__(
+        self, config: ExperimentConfig, net_path: Path, frame: NetFrame, sumo_seed: int, output_dir: Path | None = None
+    ) -> None:
+        if config.sim.sumo_outputs and output_dir is None:
+            raise ConfigError(
+                "sim.sumo_outputs",
+                list(config.sim.sumo_outputs),
+                "[] here: only rampmerge run and the sweep's episode runner have a run folder for SUMO's outputs",
+            )
         self._config = config
+        self._output_dir = output_dir
         self._net_path = net_path
         self._frame = frame
         self._sumo_seed = sumo_seed
@@ -68,7 +109,7 @@ class SumoSession:
     def argv(self, additional_file: Path) -> list[str]:
         sim = self._config.sim
         binary = "sumo-gui" if sim.gui else "sumo"
-        return [
+        argv = [
             str(sumo_binary(binary)),
             "--net-file", str(self._net_path),
             "--additional-files", str(additional_file),
@@ -82,13 +123,24 @@ class SumoSession:
             "--no-warnings", "true",
             "--duration-log.disable", "true",
         ]  # fmt: skip
+        for name in sim.sumo_outputs:
+            option, file_name = SUMO_OUTPUT_FILES[name]
+            argv += [f"--{option}", str(self._output_dir / file_name)]
+        if sim.gui:
+            argv += ["--delay", repr(sim.gui_delay_ms), "--start", str(sim.gui_start).lower(), "--quit-on-end", "true"]
+        for text in sim.sumo_options:
+            key, value = parse_sumo_option(text, "sim.sumo_options")
+            argv += [f"--{key}", value]
+        return argv
 
     def __enter__(self) -> SumoSession:
         global _live_session
         if _live_session is not None:
             raise SumoError("a SUMO session is already running in this process (libsumo allows one per process)")
         check_versions()
-        ls = _libsumo()
+        if self._config.sim.gui:
+            require_display("sim.gui")
+        ls = _traci() if self._config.sim.gui else _libsumo()
         self._tmp = tempfile.TemporaryDirectory(prefix="rampmerge-")
         add_file = Path(self._tmp.name) / "vtypes.add.xml"
         vtype_xml(self._config.vehicle, self._config.geometry).write(
