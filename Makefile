@@ -6,20 +6,40 @@ STAMP  := $(VENV)/.setup-stamp
 SEED   ?= 1
 QUICK  ?=
 SWEEP_FLAGS ?=
+# Optional extra package index for pip, e.g. PyTorch's CPU-only wheels (a CPU torch instead of the multi-GB CUDA
+# build): make setup TORCH_INDEX_URL=https://download.pytorch.org/whl/cpu. Passed as --extra-index-url only when set.
+TORCH_INDEX_URL ?=
+PIP_INDEX_FLAGS = $(if $(TORCH_INDEX_URL),--extra-index-url $(TORCH_INDEX_URL))
+CORE_VENV := .venv-core
 
-.PHONY: setup demo test lint format nets bench fig-aor fig-peor fig-coupled fig-trajectories fig-angles fig-objective fig-training experiments demo-sweep train train-smoke evaluate evaluate-v2x evaluate-shield evaluate-cacc-tp clean
+.PHONY: setup check-core demo test lint format nets bench fig-aor fig-peor fig-coupled fig-trajectories fig-angles fig-objective fig-training experiments demo-sweep train train-smoke evaluate evaluate-v2x evaluate-shield evaluate-cacc-tp clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev,rl,ray]'
+	$(BIN)/pip install --quiet $(PIP_INDEX_FLAGS) -c constraints.txt -e '.[dev,rl,ray,plot]'
 	touch $(STAMP)
 
-setup: $(STAMP)  ## venv + pinned install
+setup: $(STAMP)  ## venv + pinned install (every extra: dev, rl, ray, plot); TORCH_INDEX_URL=... adds a pip index
+
+# The core install (`pip install .`: no torch, no ray, no matplotlib) in its own venv: run, sweep and v2x work and
+# none of the extras is importable (CI runs it; ~1 min, most of it pip).
+check-core:  ## a core-only install in .venv-core/ runs `run`, `sweep` and `v2x pdr` without torch, ray, matplotlib
+	test -x $(CORE_VENV)/bin/python || $(PYTHON) -m venv $(CORE_VENV)
+	$(CORE_VENV)/bin/pip install --quiet -c constraints.txt .
+	$(CORE_VENV)/bin/python -c "import importlib.util as u, sys; extra = [m for m in ('torch', 'ray', 'matplotlib') \
+	  if u.find_spec(m)]; sys.exit(f'core install has optional extras: {extra}' if extra else 0)"
+	tmp=$$(mktemp -d) && trap 'rm -rf "$$tmp"' EXIT && \
+	  printf '[sim]\nduration_s = 2.0\n' > "$$tmp/tiny.toml" && \
+	  $(CORE_VENV)/bin/rampmerge run --seed 1 --config "$$tmp/tiny.toml" --out "$$tmp/run" && \
+	  $(CORE_VENV)/bin/rampmerge sweep experiments/demo_sweep_quick.toml --jobs 2 --quiet --out "$$tmp/sweep" && \
+	  $(CORE_VENV)/bin/rampmerge v2x pdr --density 0.02 --duration 1 --warmup 0.5 --quiet --out "$$tmp/pdr" && \
+	  test -s "$$tmp/run/summary.csv" && test -s "$$tmp/sweep/aggregate.csv" && test -s "$$tmp/pdr/pdr.csv"
 
 demo: $(STAMP)  ## one headless ramp-merge episode on the embedded defaults -> results/demo/, and the same with the learned merge controller -> results/demo-rl/
 	$(BIN)/rampmerge run --seed $(SEED) --out results/demo
 	$(BIN)/rampmerge run --seed $(SEED) --config experiments/rl/demo_rl.toml --out results/demo-rl
+	$(BIN)/rampmerge plot results/demo  # prints: wrote results/demo/run.png
 
 test: $(STAMP)  ## the whole test suite
 	$(BIN)/python -m pytest -q

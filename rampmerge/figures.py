@@ -19,13 +19,21 @@ from pathlib import Path
 from typing import Any
 
 from rampmerge.atomic import write_bytes_atomic
+from rampmerge.errors import RampmergeError
 
 EXIT_BAD_INPUT = 2
 """Exit code of a figure script whose input is wrong (argparse's own code for bad arguments)."""
 
 
-class FigureError(Exception):
-    """Bad input of a figure script: printed as one ``error:`` line, exit code 2."""
+class FigureError(RampmergeError):
+    """Bad input of a figure script: printed as one ``error:`` line, exit code 2 (by the scripts' ``main`` and,
+    being a :class:`~rampmerge.errors.RampmergeError`, by :mod:`rampmerge.cli` too)."""
+
+
+MATPLOTLIB_MISSING = (
+    "matplotlib is not installed; figures need the plot extra: pip install -c constraints.txt '.[plot]' "
+    "(rampmerge[plot]), or make setup"
+)
 
 
 def fail(message: str) -> int:
@@ -40,8 +48,16 @@ def figure_parser(doc: str) -> argparse.ArgumentParser:
 
 
 def pyplot() -> Any:
-    """matplotlib.pyplot on the Agg backend (headless), imported only when a script draws."""
-    import matplotlib
+    """matplotlib.pyplot on the Agg backend (headless), imported only when a script draws.
+
+    matplotlib is the ``plot`` extra, not a core dependency: without it this raises :class:`FigureError` with
+    one line saying what to install."""
+    try:
+        import matplotlib
+    except ModuleNotFoundError as exc:
+        if exc.name != "matplotlib":
+            raise
+        raise FigureError(MATPLOTLIB_MISSING) from None
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

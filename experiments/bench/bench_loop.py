@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from tqdm import tqdm
+
 from rampmerge.cli import with_scheme
 from rampmerge.config import BeliefConfig, ExperimentConfig, SimConfig
 from rampmerge.nets.frame import load_frame
@@ -88,17 +90,25 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="4 episodes, 1 repeat (smoke run)")
     parser.add_argument("--coupled", action="store_true", help="also time the V2X-coupled loop (40 interferers)")
     parser.add_argument("--out", type=Path, default=Path("results/bench"), help="folder for loop.csv")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar (also off when stderr is not a terminal)")
     args = parser.parse_args()
     episodes, repeats = (4, 1) if args.quick else (args.episodes, args.repeats)
     config = ExperimentConfig(sim=SimConfig(duration_s=40.0))
     net = resolve_net(config)
     seeds = list(range(1000, 1000 + episodes))
     ours, bare, native = [], [], []
+    # One tick per timed batch of episodes (never inside a timed region); disable=None: off on a non-terminal.
+    bar_options = {"unit": "batch", "file": sys.stderr, "disable": True if args.quiet else None}
+    bar = tqdm(total=repeats * 3, desc=f"bench loop ({episodes} episodes a batch)", **bar_options)
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeats):
             bare.append(time_bare_sumo(config, seeds, net, Path(tmp)))
+            bar.update(1)
             native.append(time_native_libsumo(config, seeds, net))
+            bar.update(1)
             ours.append(time_loop(config, seeds, net))
+            bar.update(1)
+    bar.close()
     o, b, n = statistics.median(ours), statistics.median(bare), statistics.median(native)
     print(f"loop benchmark: {episodes} episodes x {config.sim.duration_s:.0f} s, median of {repeats}")
     print(f"  bare sumo (whole processes): {b:8.3f} s   repeats {[round(x, 3) for x in bare]}")
@@ -113,7 +123,9 @@ def main() -> int:
     ]
     if args.coupled:
         coupled = with_scheme(dataclasses.replace(config, beliefs=BeliefConfig(mode="v2x", interferers=40)), "enhanced")
-        timings = [time_loop(coupled, seeds, net) for _ in range(repeats)]
+        timings = [
+            time_loop(coupled, seeds, net) for _ in tqdm(range(repeats), desc="bench loop, coupled", **bar_options)
+        ]
         c = statistics.median(timings)
         simulated = episodes * config.sim.duration_s
         print(

@@ -120,6 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="the quick sweep: 2 seeds x 6 s, about a minute")
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: the sweep's default)")
     ap.add_argument("--metric", default="both", help="aor, peor or both (tables and plots to write)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar (also off when stderr is not a terminal)")
     args = ap.parse_args(argv)
     import pandas as pd
 
@@ -135,7 +136,9 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError("--sweep", str(sweep), "an existing sweep file")
     except RampmergeError as exc:
         return fail(str(exc))
-    sweep_argv = ["sweep", str(sweep), "--out", str(args.out / "sweep"), "--quiet"]
+    sweep_argv = ["sweep", str(sweep), "--out", str(args.out / "sweep")]
+    if args.quiet or not sys.stderr.isatty():  # the sweep's bar, for a person watching; logs stay clean
+        sweep_argv.append("--quiet")
     if args.jobs is not None:
         sweep_argv += ["--jobs", str(args.jobs)]
     code = rampmerge_main(sweep_argv)

@@ -50,6 +50,7 @@ def add_parser(subparsers: Any) -> None:
     pdr.add_argument("--warmup", type=float, default=1.0, help="warm-up seconds (1)")
     pdr.add_argument("--seed", type=int, default=1)
     pdr.add_argument("--out", type=Path, required=True, help="output folder (pdr.csv, pdr_config.json)")
+    pdr.add_argument("--quiet", action="store_true", help="no progress bar (also off when stderr is not a terminal)")
     pdr.set_defaults(func=run_pdr)
 
 
@@ -120,7 +121,10 @@ def csv_text(columns: dict[str, Any], formats: dict[str, str] | None = None) -> 
 
 
 def run_pdr(args: argparse.Namespace) -> int:
+    import sys
+
     import numpy as np
+    from tqdm import tqdm
 
     from rampmerge.config_io import to_mapping
     from rampmerge.seeding import pdr_streams
@@ -137,8 +141,15 @@ def run_pdr(args: argparse.Namespace) -> int:
     acc = PdrAccumulator(bin_m=25.0, max_m=500.0, from_subframe=warmup_ms)
     engine = SidelinkEngine(sidelink_cfg, engine_seed, highway.ids, reception_observer=acc)
     logger.info("pdr: %d vehicles, scheme %s, %.1f s", len(highway.ids), sidelink_cfg.mac.scheme, args.duration)
-    for t in range(100, end_ms + 100, 100):
-        engine.advance(min(t, end_ms), highway)
+    # A bar of simulated milliseconds on stderr: the default 6 s take seconds, a dense ring or a long --duration
+    # minutes. Whole ms, so that the count ends exactly at the total. Off with --quiet or when stderr is not a
+    # terminal (disable=None), so that logs carry only the final line.
+    disable = True if args.quiet else None
+    with tqdm(total=end_ms, unit="ms", desc="v2x pdr", file=sys.stderr, disable=disable, dynamic_ncols=True) as bar:
+        for t in range(100, end_ms + 100, 100):
+            step_end = min(t, end_ms)
+            engine.advance(step_end, highway)
+            bar.update(step_end - bar.n)
     table = acc.table()
     cols = {
         "distance_m": table["distance_m"],

@@ -30,3 +30,18 @@ def test_save_png_writes_what_savefig_writes_and_closes_the_figure(tmp_path):
     assert (tmp_path / "out" / "fig.png").read_bytes() == (tmp_path / "direct.png").read_bytes()
     assert not plt.fignum_exists(fig.number)
     assert [p.name for p in (tmp_path / "out").iterdir()] == ["fig.png"]  # no temporary file left
+
+
+def test_pyplot_without_matplotlib_says_to_install_the_plot_extra(monkeypatch):
+    import sys
+
+    import pytest
+
+    from rampmerge.errors import RampmergeError
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib -> ModuleNotFoundError
+    with pytest.raises(figures.FigureError) as info:
+        figures.pyplot()
+    assert isinstance(info.value, RampmergeError)
+    message = str(info.value)
+    assert "\n" not in message and "rampmerge[plot]" in message and "make setup" in message

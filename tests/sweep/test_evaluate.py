@@ -3,6 +3,8 @@ count and chunk size; resume; a worker's ConfigError is one line and exit 2, nev
 
 from __future__ import annotations
 
+import contextlib
+import io
 import subprocess
 import sys
 from pathlib import Path
@@ -106,3 +108,22 @@ def test_a_policys_run_identity_follows_its_arrays_not_its_file_bytes(tmp_path: 
         return run_id("evaluate", validate_run({"experiment": config.to_dict()}), 1_000_000)
 
     assert identity(tmp_path / "a.npz") == identity(tmp_path / "b.npz") != identity(tmp_path / "c.npz")
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_bar_on_a_terminal_counts_seeds_and_quiet_turns_it_off(tmp_path: Path, short_config: Path, capsys):
+    assert evaluate(short_config, tmp_path / "piped", "--seeds", "2") == 0
+    assert "evaluate:" not in capsys.readouterr().err  # stderr not a terminal: no bar in logs
+    for name, extra in (("a", ()), ("b", ("--quiet",))):
+        terminal = _Terminal()
+        with contextlib.redirect_stderr(terminal):
+            assert evaluate(short_config, tmp_path / name, "--seeds", "2", *extra) == 0
+        if extra:
+            assert "evaluate:" not in terminal.getvalue()
+        else:
+            assert "evaluate: 100%" in terminal.getvalue() and "2/2" in terminal.getvalue()
+    assert tables(tmp_path / "a") == tables(tmp_path / "b")  # the bar changes nothing written

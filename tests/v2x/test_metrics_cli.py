@@ -107,3 +107,28 @@ def test_pdr_vehicle_count_is_bounded_at_its_edge_before_any_memory_is_taken(tmp
         beyond.func(beyond)
     assert info.value.field == "--density" and "100000" in info.value.allowed
     assert not (tmp_path / "o").exists()
+
+
+def test_pdr_cli_progress_bar_counts_simulated_ms_on_a_terminal_only(tmp_path, capsys):
+    import contextlib
+    import io
+
+    from rampmerge.cli import main
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    argv = ["v2x", "pdr", "--density", "0.03", "--length-m", "1000", "--duration", "0.25", "--warmup", "0.4"]
+    terminal = Terminal()
+    with contextlib.redirect_stderr(terminal):
+        assert main([*argv, "--out", str(tmp_path / "a")]) == 0
+    assert "v2x pdr: 100%" in terminal.getvalue() and "650/650" in terminal.getvalue()  # 0.4 + 0.25 s, whole ms
+    quiet = Terminal()
+    with contextlib.redirect_stderr(quiet):
+        assert main([*argv, "--quiet", "--out", str(tmp_path / "b")]) == 0
+    assert quiet.getvalue() == ""
+    assert main([*argv, "--out", str(tmp_path / "c")]) == 0
+    assert capsys.readouterr().err == ""  # stderr not a terminal (a log): no bar
+    assert (tmp_path / "a" / "pdr.csv").read_bytes() == (tmp_path / "b" / "pdr.csv").read_bytes()
+    assert (tmp_path / "a" / "pdr.csv").read_bytes() == (tmp_path / "c" / "pdr.csv").read_bytes()
