@@ -40,7 +40,7 @@ NET_OFF = dataclasses.replace(MAIN_ONLY, sim=dataclasses.replace(MAIN_ONLY.sim, 
 # Parity holds with the safety net on (the default). With it off, the loop departs from native SUMO by up
 # to ~0.6 m over 30 s: natively SUMO takes the minimum of CACC's answers over every leader within its
 # look-ahead (the leader's leader on the next lane included), while the loop asks for the nearest believed
-# leader only, as the paper's controller does (see README, "What stays native").
+# leader only, as the paper's controller does (see docs/reference.md, "What stays native").
 @pytest.mark.parametrize(("seed", "config"), [(3, MAIN_ONLY), (11, MAIN_ONLY)])
 def test_perfect_beliefs_reproduce_native_sumo(seed, config, default_net, default_frame):
     seeds = split_seed(seed)

@@ -1,6 +1,6 @@
 """Per-run summary metrics computed from an episode's trajectories (pure: pandas in, dict out).
 
-Definitions (documented in the README too):
+Definitions (documented in docs/reference.md too):
 - emergency brake: a step whose deceleration exceeds the vehicle's comfortable ``decel`` (libsumo
   exposes no emergency-braking flag); counted as onsets per vehicle (a run of consecutive such steps is one).
 - the paper's objective terms, over merging (ramp-origin) vehicles while they are in the merging area
