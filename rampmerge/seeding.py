@@ -36,6 +36,9 @@ kinematic test env (``rl.kinematic_env``) ``default_rng(reset seed)``           
 SUMO env worker ``w``, its ``k``-th       ``2**40 + SS([reset seed, w, k])``,         :func:`worker_episode_seed`;
   episode (``rl.parallel_env``)           first uint32, then :func:`split_seed`       >= 2**40: never an
                                                                                       evaluation seed
+Gymnasium / PettingZoo env (``envs``),    ``reset seed`` itself for ``e = 0``, then   :func:`env_episode_seed`;
+  its ``e``-th scenario after ``reset``     ``2**40 + SS([reset seed, e])``, first      episode 0 is the scenario of
+                                          uint32, then :func:`split_seed`             ``rampmerge run --seed``
 evaluation (``sim.evaluate``)             root seeds ``1_000_000 + i``                held out from training
 ========================================  ==========================================  ===============================
 
@@ -132,3 +135,14 @@ def cursor_episode_seed(seed: int, episode: int) -> int:
 def worker_episode_seed(seed: int, worker: int, k: int) -> int:
     """Root seed of SUMO env worker ``worker``'s ``k``-th episode after ``reset(seed)``; >= TRAINING_SEED_BASE."""
     return TRAINING_SEED_BASE + _first_uint32(np.random.SeedSequence([seed, worker, k]))
+
+
+def env_episode_seed(seed: int, episode: int) -> int:
+    """Root seed of the ``episode``-th scenario a :mod:`rampmerge.envs` env runs after ``reset(seed=seed)``.
+
+    Episode 0 is ``seed`` itself (the traffic of ``rampmerge run --seed seed``); later ones (the next
+    ``reset()`` without a seed, or a scenario in which no merging vehicle came under RL control) are
+    ``TRAINING_SEED_BASE + SeedSequence([seed, episode])``'s first uint32."""
+    if episode == 0:
+        return seed
+    return TRAINING_SEED_BASE + _first_uint32(np.random.SeedSequence([seed, episode]))

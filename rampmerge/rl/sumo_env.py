@@ -89,6 +89,15 @@ class SumoMergeEnv:
     def merge(self) -> MergeConfig:
         return self.config.merge
 
+    @property
+    def episode(self) -> Episode | None:
+        """The running episode, for rendering and inspection only (observations never read its truth)."""
+        return self._episode
+
+    def slot_vehicle_ids(self) -> tuple[str, ...]:
+        """The vehicle id in each slot ("" for an empty slot), as of the last ``reset`` or ``step``."""
+        return tuple("" if mv is None else mv.vehicle_id for mv in self._slots)
+
     # -- slots ---------------------------------------------------------------------------------------------
     def _takeover(self) -> MergeTakeover:
         """The episode's takeover: the trainer supplies the actions, and a vehicle gets RL only if a slot is free."""
