@@ -27,7 +27,9 @@ class PerfectBeliefs:
         distance = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
         zeros = np.zeros_like(distance)
         pair = ~np.eye(len(ids), dtype=bool)
-        self.samples.add(ids, np.full(len(ids), time_s), pair, distance, zeros, zeros, zeros, self._log)
+        # the believed position is the true one: the log's believed_x_m, believed_y_m repeat each target's truth
+        bx, by = np.broadcast_to(xy[None, :, 0], distance.shape), np.broadcast_to(xy[None, :, 1], distance.shape)
+        self.samples.add(ids, np.full(len(ids), time_s), pair, distance, zeros, zeros, zeros, self._log, bx, by)
         self._shared = BeliefSet.of(
             [
                 Belief(

@@ -19,7 +19,11 @@ BELIEF_LOG_COLUMNS = (
     "aoi_ms",
     "error_before_m",
     "error_after_m",
+    "believed_x_m",
+    "believed_y_m",
 )
+"""Columns of ``beliefs.csv``: ``believed_x_m``, ``believed_y_m`` are where the observer believes the target's
+front bumper is (paper frame, after the correction the controller uses; empty for a target never heard)."""
 
 
 @dataclass
@@ -41,12 +45,18 @@ class BeliefSamples:
         error_before_m: np.ndarray,
         error_after_m: np.ndarray,
         log: bool,
+        believed_x_m: np.ndarray | None = None,
+        believed_y_m: np.ndarray | None = None,
     ) -> None:
-        """Matrices are (observer, target); ``pair`` masks the pairs that count; ``time_s`` is per observer."""
+        """Matrices are (observer, target); ``pair`` masks the pairs that count; ``time_s`` is per observer.
+
+        ``believed_x_m``, ``believed_y_m``: the believed positions, logged only (NaN where not given)."""
         self.aoi_ms.append(aoi_ms[pair])
         self.error_m.append(error_after_m[pair])
         self.distance_m.append(distance_m[pair])
         if log:
+            if believed_x_m is None or believed_y_m is None:
+                believed_x_m = believed_y_m = np.full(pair.shape, np.nan)
             for i, j in zip(*np.nonzero(pair), strict=True):
                 self.log_rows.append(
                     (
@@ -57,6 +67,8 @@ class BeliefSamples:
                         aoi_ms[i, j],
                         error_before_m[i, j],
                         error_after_m[i, j],
+                        believed_x_m[i, j],
+                        believed_y_m[i, j],
                     )
                 )
 

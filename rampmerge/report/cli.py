@@ -1,5 +1,5 @@
-"""``rampmerge plot``, ``rampmerge compare`` and ``rampmerge config show``: parse, validate, report. Imports
-nothing heavy at module level (pandas and matplotlib load inside the command functions)."""
+"""``rampmerge plot``, ``rampmerge render``, ``rampmerge compare`` and ``rampmerge config show``: parse, validate,
+report. Imports nothing heavy at module level (pandas, matplotlib and Pillow load inside the command functions)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ RUN_HEADLINE = (
 
 
 def add_parser(subparsers: Any) -> None:
-    """Add ``plot``, ``compare`` and ``config`` to the top-level subparsers."""
+    """Add ``plot``, ``render``, ``compare`` and ``config`` to the top-level subparsers."""
     p = subparsers.add_parser(
         "plot",
         help="one run at a glance: x-t, y-t, speed, gap, TTC (and AoI with --log-beliefs) in one PNG",
@@ -34,6 +34,21 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("run_dir", metavar="RUN_DIR", help="a finished run folder (holds summary.csv)")
     p.add_argument("--out", default=None, help="PNG file to write (default: RUN_DIR/run.png)")
     p.set_defaults(func=cmd_plot)
+
+    r = subparsers.add_parser(
+        "render",
+        help="a finished run as an animated GIF (top-down, vehicles coloured by control mode; with --log-beliefs "
+        "the believed positions one vehicle holds of the others as ghosts)",
+        description="Render a finished run folder (rampmerge run --out DIR) into an animated GIF.",
+    )
+    r.add_argument("run_dir", metavar="RUN_DIR", help="a finished run folder (holds trajectories.csv)")
+    r.add_argument("--out", required=True, help="GIF file to write (e.g. episode.gif)")
+    r.add_argument("--every", default="1", metavar="K", help="one frame every K steps (default 1)")
+    r.add_argument("--fps", default=None, metavar="N", help="frames per second, 0.1 .. 50 (default: real time)")
+    r.add_argument("--observer", default=None, metavar="VEHICLE_ID",
+                   help="whose beliefs the ghosts show (default: the first ramp vehicle)")  # fmt: skip
+    r.add_argument("--size", default="800x200", metavar="WxH", help="frame size in pixels (default 800x200)")
+    r.set_defaults(func=cmd_render)
 
     c = subparsers.add_parser(
         "compare",
@@ -70,6 +85,57 @@ def _out_file(text: str | None, suffix: str) -> Path | None:
         raise ConfigError("--out", text, f"a {suffix} file path")
     writable_folder(path.parent if str(path.parent) else ".", "--out")
     return path
+
+
+def _every(text: str) -> int:
+    from rampmerge.errors import ConfigError
+
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= 10000:
+        raise ConfigError("--every", text, "a whole number 1 .. 10000")
+    return value
+
+
+def _fps(text: str | None) -> float | None:
+    from rampmerge.errors import ConfigError
+
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0.1 <= value <= 50.0:
+        raise ConfigError("--fps", text, "a number 0.1 .. 50")
+    return value
+
+
+def _size(text: str) -> tuple[int, int]:
+    from rampmerge.errors import ConfigError
+
+    parts = text.lower().split("x")
+    try:
+        width, height = (int(p) for p in parts)
+    except ValueError:
+        width = height = 0
+    if not (16 <= width <= 4000 and 8 <= height <= 2000):
+        raise ConfigError("--size", text, "WxH with 16 <= W <= 4000 and 8 <= H <= 2000 (e.g. 800x200)")
+    return width, height
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from rampmerge.report.render_run import render_run
+    from rampmerge.report.run_plot import load_run
+
+    every, fps, (width, height) = _every(args.every), _fps(args.fps), _size(args.size)
+    out = _out_file(args.out, ".gif")
+    load_run(args.run_dir)  # refuses a folder that is not a finished run before Pillow loads
+    result = render_run(args.run_dir, out, every, fps, args.observer, width, height)
+    print(f"wrote {result.path} ({result.frames} frames; {result.ghosts_note})")
+    return 0
 
 
 def cmd_plot(args: argparse.Namespace) -> int:

@@ -273,7 +273,16 @@ class V2XBeliefs:
         scenario = np.array([not v.startswith(INTERFERER_PREFIX) for v in observers])
         pair &= scenario[:, None] & scenario[None, :]
         self.samples.add(
-            observers, (instant - self._warmup_ms) / 1000.0, pair, distance, aoi, err_before, err_after, self._log
+            observers,
+            (instant - self._warmup_ms) / 1000.0,
+            pair,
+            distance,
+            aoi,
+            err_before,
+            err_after,
+            self._log,
+            np.where(heard, bx, np.nan),
+            np.where(heard, by, np.nan),
         )
         to_s = 1000.0
         for i, vid in enumerate(observers):
