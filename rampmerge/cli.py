@@ -152,6 +152,13 @@ def cmd_train(args: argparse.Namespace) -> int:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, seed=_seed(args.seed)))
     if args.iterations is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, iterations=args.iterations))
+    if args.logger is not None:
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, logger=args.logger))
+    logger_field = "--logger" if args.logger is not None else "ppo.logger"
+    from rampmerge.rl.ppo import make_logger, tensorboard_available
+
+    if cfg.ppo.logger != "csv" and not tensorboard_available():
+        make_logger(cfg.ppo.logger, Path(args.out), logger_field)  # the one-line error, before any file is written
     out = _out_dir(args.out)
     import torch
 
@@ -172,7 +179,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             flush=True,
         )
 
-    policy = train_from_config(cfg, out, on_iteration=progress)
+    policy = train_from_config(cfg, out, on_iteration=progress, logger_field=logger_field)
     print(f"wrote {out}/progress.csv, checkpoint.pt, {policy.name}")
     return 0
 
@@ -355,6 +362,11 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", help="override ppo.seed")
     train.add_argument("--iterations", type=int, help="override ppo.iterations")
     train.add_argument("--threads", type=_threads, default=1, help="torch threads (default 1)")
+    train.add_argument(
+        "--logger",
+        choices=("csv", "tensorboard"),
+        help="override ppo.logger: tensorboard also logs progress.csv's columns to OUT/tensorboard/ (default csv)",
+    )
     train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
     train.set_defaults(func=cmd_train)
 

@@ -42,6 +42,13 @@ class EnvCursor:
         """The reset seed of the current episode (:func:`rampmerge.seeding.cursor_episode_seed`)."""
         return cursor_episode_seed(self.seed, self.episode)
 
+    def restart(self, seed: int) -> None:
+        """Start the episode stream of ``seed`` over at episode 0 (a TorchRL env's ``set_seed``)."""
+        self.seed = seed
+        self.episode = 0
+        self.obs, self.valid = self.env.reset(self.episode_seed())
+        self.returns[:] = 0.0
+
     def next_episode(self) -> None:
         self.episode += 1
         self.obs, self.valid = self.env.reset(self.episode_seed())

@@ -6,13 +6,15 @@ minibatches drawn without replacement from a replay buffer, Adam) -> :meth:`PPOT
 
 The rollout comes from :func:`collect` (a plain loop over the slot protocol: the environment exposes a
 variable set of agents as slots with a validity mask and lives in numpy) or, with ``collector =
-"torchrl"``, from a TorchRL ``Collector`` (:mod:`rampmerge.rl.collector`), bit-identical and slower;
+"torchrl"``, from a TorchRL ``Collector`` over the public TorchRL env
+(:mod:`rampmerge.rl.torchrl_env`, :mod:`rampmerge.rl.collector`), bit-identical and slightly slower;
 everything after it (GAE, loss, buffer, optimiser) is TorchRL's.
 """
 
 from __future__ import annotations
 
 import csv
+import importlib.util
 import io
 import logging
 import time
@@ -27,6 +29,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import ClipPPOLoss
+from torchrl.record.loggers import Logger
 
 from rampmerge.atomic import write_bytes_atomic, write_text_atomic
 from rampmerge.config_io import require
@@ -42,6 +45,10 @@ log = logging.getLogger(__name__)
 
 CHECKPOINT_NAME = "checkpoint.pt"
 PROGRESS_NAME = "progress.csv"
+
+#: ``PPOConfig.logger`` values; TensorBoard's event files go into this folder of the run.
+LOGGERS = ("csv", "tensorboard")
+TENSORBOARD_DIR = "tensorboard"
 
 #: What a checkpoint must hold to resume from it (besides ``progress`` and the metadata).
 CHECKPOINT_KEYS = ("actor", "critic", "optimizer", "iteration", "env_steps", "episode", "torch_rng")
@@ -81,8 +88,13 @@ class PPOConfig:
     make the value loss dominate the clipped gradient); logged episode rewards stay unscaled."""
     collector: str = "slots"
     """Who runs the rollout: ``"slots"`` (:func:`collect`, our loop over the slot protocol) or ``"torchrl"``
-    (a TorchRL ``Collector`` over :class:`rampmerge.rl.collector.SlotEnv`). Both give the same rollout bit
-    for bit (tested), so the same training; the TorchRL path costs ~3 ms more per env step."""
+    (a TorchRL ``Collector`` over the public env :class:`rampmerge.rl.torchrl_env.MergeTorchEnv`). Both give
+    the same rollout bit for bit (tested), so the same training; the TorchRL path costs ~0.4 ms more per env
+    step (``make bench``: experiments/bench/bench_train.py)."""
+    logger: str = "csv"
+    """Where the per-iteration progress row goes besides progress.csv (always written): ``"csv"`` (nowhere
+    else) or ``"tensorboard"`` (also TorchRL's ``TensorboardLogger``, into ``OUT/tensorboard/``, one scalar per
+    progress.csv column at step = iteration; needs the optional ``tensorboard`` package)."""
     iterations: int = 100
     """Updates per training run."""
     seed: int = 0
@@ -102,6 +114,7 @@ class PPOConfig:
         require(self.reward_scale > 0, "ppo.reward_scale", self.reward_scale, "> 0")
         require(self.iterations >= 0, "ppo.iterations", self.iterations, ">= 0")
         require(self.collector in ("slots", "torchrl"), "ppo.collector", self.collector, "slots or torchrl")
+        require(self.logger in LOGGERS, "ppo.logger", self.logger, " or ".join(LOGGERS))
 
 
 @torch.no_grad()
@@ -362,6 +375,34 @@ def remove_stale_temporaries(folder: Path, names: tuple[str, ...]) -> None:
             stale.unlink(missing_ok=True)
 
 
+def tensorboard_available() -> bool:
+    """Whether the optional ``tensorboard`` package (TorchRL's TensorboardLogger writes through it) is installed."""
+    return importlib.util.find_spec("tensorboard") is not None
+
+
+def make_logger(kind: str, out_dir: Path, field: str = "ppo.logger") -> Logger | None:
+    """TorchRL's logger of ``kind`` writing into ``out_dir`` (None for ``"csv"``: progress.csv is written anyway).
+
+    ``"tensorboard"`` without the package installed is a :class:`ConfigError` naming ``field``."""
+    if kind == "csv":
+        return None
+    if not tensorboard_available():
+        raise ConfigError(field, kind, "csv (tensorboard is not installed: pip install 'rampmerge[rl]')")
+    from torchrl.record.loggers import TensorboardLogger
+
+    return TensorboardLogger(exp_name=TENSORBOARD_DIR, log_dir=str(out_dir))
+
+
+def log_row(logger: Logger | None, row: dict[str, float]) -> None:
+    """Every column of the progress row as a scalar at step = iteration (flushed: a kill keeps it)."""
+    if logger is None:
+        return
+    step = int(row["iteration"])
+    for name, value in row.items():
+        logger.log_scalar(name, float(value), step=step)
+    logger.experiment.flush()
+
+
 def train(
     env_factory: Callable[[], MergeEnv],
     cfg: PPOConfig,
@@ -372,6 +413,7 @@ def train(
     metadata: dict[str, float] | None = None,
     on_start: Callable[[], None] | None = None,
     checkpoint_field: str = "checkpoint",
+    logger_field: str = "ppo.logger",
 ) -> PPOTrainer:
     """Train for ``cfg.iterations`` updates, saving ``checkpoint.pt`` and ``progress.csv`` after each.
 
@@ -379,7 +421,9 @@ def train(
     row (the CLI drives its progress bar from it); ``on_save`` receives the trainer after each checkpoint (e.g.
     to export the actor); ``metadata`` is saved in every checkpoint; ``on_start`` is called once the checkpoint
     (if any) has been accepted, before the first iteration. An unusable checkpoint is a :class:`ConfigError`
-    naming ``checkpoint_field``, raised before anything is written.
+    naming ``checkpoint_field``, raised before anything is written; so is ``cfg.logger = "tensorboard"``
+    without the package (naming ``logger_field``). With it, each iteration's row also goes to TensorBoard
+    (:func:`log_row`), after progress.csv.
 
     Kill safety: the checkpoint is the commit point and carries every progress row. Each iteration writes it
     atomically, then progress.csv atomically from its rows, then calls ``on_save``. A kill at any instant
@@ -392,6 +436,8 @@ def train(
     progress = out / PROGRESS_NAME
     # the file is read before the environment starts, so a bad one is refused at once
     state = load_checkpoint(ckpt, checkpoint_field) if resume and ckpt.is_file() else None
+    if cfg.logger != "csv" and not tensorboard_available():
+        make_logger(cfg.logger, out, logger_field)  # raises the one-line error before the env starts
     trainer = PPOTrainer(env_factory(), cfg, metadata)
     if state is not None:
         if not trainer.load_state(state, ckpt, checkpoint_field):  # from before checkpoints carried their rows
@@ -402,12 +448,18 @@ def train(
         on_start()
     if trainer.progress:  # the rows of the accepted checkpoint, whatever a kill left in the file
         write_text_atomic(progress, progress_csv_text(trainer.progress))
-    while trainer.iteration < cfg.iterations:
-        row = trainer.iterate()
-        trainer.save(ckpt)
-        write_text_atomic(progress, progress_csv_text(trainer.progress))
-        if on_save is not None:
-            on_save(trainer)
-        if on_iteration is not None:
-            on_iteration(row)
+    logger = make_logger(cfg.logger, out, logger_field) if trainer.iteration < cfg.iterations else None
+    try:
+        while trainer.iteration < cfg.iterations:
+            row = trainer.iterate()
+            trainer.save(ckpt)
+            write_text_atomic(progress, progress_csv_text(trainer.progress))
+            log_row(logger, row)
+            if on_save is not None:
+                on_save(trainer)
+            if on_iteration is not None:
+                on_iteration(row)
+    finally:
+        if logger is not None:
+            logger.experiment.close()
     return trainer

@@ -7,7 +7,8 @@ The file has four parts, each validated like the rest of the config (unknown key
     [env]                # rampmerge.rl.sumo_env.SumoEnvConfig (n_slots, vehicle_timeout_s, [env.reward])
     [scenario]           # rampmerge.config.ExperimentConfig: the traffic scenario (default: the paper's)
 
-Outputs in ``--out``: ``progress.csv`` (one row per iteration), ``checkpoint.pt`` (after every iteration,
+Outputs in ``--out``: ``progress.csv`` (one row per iteration; with ``ppo.logger = "tensorboard"`` or
+``--logger tensorboard`` also TensorBoard event files in ``tensorboard/``), ``checkpoint.pt`` (after every iteration,
 ``torch.save(state_dict)``, loaded with ``weights_only=True``; a rerun resumes from it), ``policy.npz`` (the
 exported actor, rewritten after every iteration) and ``train_config.toml`` (the resolved config). Every one is
 written atomically, in the order checkpoint, progress, policy (see :func:`rampmerge.rl.ppo.train`), so a kill
@@ -66,11 +67,14 @@ def env_factory(cfg: TrainConfig) -> Any:
     return lambda: ParallelMergeEnv(factory, cfg.workers)
 
 
-def train_from_config(cfg: TrainConfig, out_dir: Path, on_iteration=None, field: str = "--out") -> Path:
+def train_from_config(
+    cfg: TrainConfig, out_dir: Path, on_iteration=None, field: str = "--out", logger_field: str = "ppo.logger"
+) -> Path:
     """Train (resuming from ``out_dir/checkpoint.pt`` if present) and export ``policy.npz``; returns its path.
 
     An unusable checkpoint in ``out_dir`` is a :class:`~rampmerge.errors.ConfigError` naming ``field`` (the
-    command's ``--out``), raised before any file is written."""
+    command's ``--out``), raised before any file is written; so is ``ppo.logger = "tensorboard"`` without the
+    package, naming ``logger_field``."""
     import tomli_w
 
     from rampmerge.rl import ppo
@@ -102,6 +106,7 @@ def train_from_config(cfg: TrainConfig, out_dir: Path, on_iteration=None, field:
             metadata={"observation_gap_scale_m": gap_scale},
             on_start=start,
             checkpoint_field=field,
+            logger_field=logger_field,
         )
     finally:
         for env in made:
