@@ -17,10 +17,10 @@ CORE_VENV := .venv-core
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet $(PIP_INDEX_FLAGS) -c constraints.txt -e '.[dev,rl,ray,plot]'
+	$(BIN)/pip install --quiet $(PIP_INDEX_FLAGS) -c constraints.txt -e '.[dev,rl,ray,plot,envs,sb3]'
 	touch $(STAMP)
 
-setup: $(STAMP)  ## venv + pinned install (every extra: dev, rl, ray, plot); TORCH_INDEX_URL=... adds a pip index
+setup: $(STAMP)  ## venv + pinned install (every extra: dev, rl, ray, plot, envs, sb3); TORCH_INDEX_URL=... adds a pip index
 
 # The core install (`pip install .`: no torch, no ray, no matplotlib) in its own venv: run, sweep and v2x work and
 # none of the extras is importable (CI runs it; ~1 min, most of it pip).
@@ -60,6 +60,7 @@ bench: $(STAMP)  ## loop vs bare SUMO, the V2X MAC speed, evaluate on the sweep 
 	$(BIN)/python experiments/bench/bench_loop.py --coupled $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_v2x.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_evaluate.py $(if $(QUICK),--quick)
+	$(BIN)/python experiments/bench/bench_train.py $(if $(QUICK),--quick)
 
 FIG_AOR_DIR = results/fig-aor-peor$(if $(QUICK),-quick)
 fig-aor: $(STAMP)  ## AOR and PEOR (one set of runs), SB-SPS vs both ESB-SPS readings, 0/20/40 interferers -> results/fig-aor-peor/
