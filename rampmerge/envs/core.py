@@ -15,7 +15,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import multiprocessing as mp
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,37 @@ from rampmerge.config import ExperimentConfig, config_from_dict, load_config
 from rampmerge.errors import ConfigError
 from rampmerge.rl.protocol import StepResult
 from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
+from rampmerge.seeding import env_episode_seed
+
+MAX_EMPTY_SCENARIOS = 100
+"""``reset`` gives up after this many scenarios in a row without a merging vehicle under RL control."""
+
+
+class ScenarioSeeds:
+    """The scenario seeds an env's resets walk through (:func:`rampmerge.seeding.env_episode_seed`).
+
+    ``reset(seed=s)`` restarts at episode 0 of ``s``; a reset without a seed moves to the next episode (the very
+    first root is drawn from the env's own generator); a scenario in which no merging vehicle comes under RL
+    control is skipped for the next one, at most :data:`MAX_EMPTY_SCENARIOS` in a row.
+    """
+
+    def __init__(self) -> None:
+        self._root: int | None = None
+        self._episode = 0
+
+    def roots(self, seed: int | None, rng: np.random.Generator) -> Iterator[int]:
+        """The scenario roots to try for one reset, in order; the caller stops at the first that has an agent."""
+        if seed is not None:
+            self._root, self._episode = int(seed), 0
+        elif self._root is None:
+            self._root, self._episode = int(rng.integers(2**31)), 0
+        else:
+            self._episode += 1
+        for _ in range(MAX_EMPTY_SCENARIOS):
+            yield env_episode_seed(self._root, self._episode)
+            self._episode += 1
+        raise RuntimeError(f"no merging vehicle came under RL control in {MAX_EMPTY_SCENARIOS} scenarios in a row")
+
 
 WORKER_START_TIMEOUT_S = 120.0
 """How long the parent waits for a new worker's first message (s); a spawn imports numpy and the loop."""

@@ -33,16 +33,12 @@ from numpy.typing import NDArray
 from rampmerge.config import ExperimentConfig
 from rampmerge.config_io import from_mapping
 from rampmerge.control import mdp
-from rampmerge.envs.core import MergeCore, ScenarioLike, resolve_scenario
+from rampmerge.envs.core import MergeCore, ScenarioLike, ScenarioSeeds, resolve_scenario
 from rampmerge.errors import ConfigError
 from rampmerge.rl.sumo_env import SumoEnvConfig
-from rampmerge.seeding import env_episode_seed
 
 RENDER_MODES = ("rgb_array",)
 """The render modes of the merge envs (besides None)."""
-
-MAX_EMPTY_SCENARIOS = 100
-"""``reset`` gives up after this many scenarios in a row without a merging vehicle under RL control."""
 
 
 def observation_space() -> spaces.Box:
@@ -121,8 +117,7 @@ class MergeEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.scenario.sim.step_length_s)}
         self.observation_space = observation_space()
         self.action_space = action_space(self.scenario)
-        self._root: int | None = None
-        self._episode = 0
+        self._seeds = ScenarioSeeds()
         self._running = False
         self._core: MergeCore | None = None
         self._core = MergeCore(self.scenario, self.env_config)
@@ -134,21 +129,13 @@ class MergeEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32]]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=seed)
-        if seed is not None:
-            self._root, self._episode = int(seed), 0
-        elif self._root is None:
-            self._root, self._episode = int(self.np_random.integers(2**31)), 0
-        else:
-            self._episode += 1
-        for _ in range(MAX_EMPTY_SCENARIOS):
-            root = env_episode_seed(self._root, self._episode)
+        for root in self._seeds.roots(seed, self.np_random):
             decision = self._core.reset(root)
             if decision.valid[0]:
                 self._running = True
                 info = {"vehicle_id": decision.slot_ids[0], "scenario_seed": root}
                 return self._obs(decision.obs[0]), info
-            self._episode += 1
-        raise RuntimeError(f"no merging vehicle came under RL control in {MAX_EMPTY_SCENARIOS} scenarios in a row")
+        raise AssertionError("unreachable: ScenarioSeeds.roots raises when it runs out")
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         if not self._running:

@@ -31,9 +31,8 @@ from pettingzoo import ParallelEnv
 
 from rampmerge.config import MAX_VEHICLES_PER_RUN, ExperimentConfig
 from rampmerge.config_io import require
-from rampmerge.envs.core import Decision, MergeCore, ScenarioLike, resolve_scenario
+from rampmerge.envs.core import Decision, MergeCore, ScenarioLike, ScenarioSeeds, resolve_scenario
 from rampmerge.envs.gym_env import (
-    MAX_EMPTY_SCENARIOS,
     RENDER_MODES,
     action_space,
     check_render_mode,
@@ -43,7 +42,6 @@ from rampmerge.envs.gym_env import (
     resolve_env_config,
 )
 from rampmerge.rl.sumo_env import SumoEnvConfig
-from rampmerge.seeding import env_episode_seed
 
 DEFAULT_SLOTS = 16
 """Agents driving at once (the paper's densities put at most 7 vehicles on the ramp)."""
@@ -89,8 +87,7 @@ class MergeParallelEnv(ParallelEnv[str, NDArray[np.float32], NDArray[np.float32]
         self.agents: list[str] = []
         self._observation_space = observation_space()
         self._action_space = action_space(self.scenario)
-        self._root: int | None = None
-        self._episode = 0
+        self._seeds = ScenarioSeeds()
         self._rng = np.random.default_rng()
         self._slot_ids: tuple[str, ...] = ()
         self._core: MergeCore | None = None
@@ -110,22 +107,14 @@ class MergeParallelEnv(ParallelEnv[str, NDArray[np.float32], NDArray[np.float32]
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, NDArray[np.float32]], dict[str, dict[str, Any]]]:
-        if seed is not None:
-            self._root, self._episode = int(seed), 0
-        elif self._root is None:
-            self._root, self._episode = int(self._rng.integers(2**31)), 0
-        else:
-            self._episode += 1
-        for _ in range(MAX_EMPTY_SCENARIOS):
-            root = env_episode_seed(self._root, self._episode)
+        for root in self._seeds.roots(seed, self._rng):
             decision = self._core.reset(root)
             self._slot_ids = decision.slot_ids
             self.agents = self._live(decision)
             if self.agents:
                 obs = {vid: decision.obs[i].astype(np.float32) for i, vid in enumerate(decision.slot_ids) if vid}
                 return obs, {vid: {"scenario_seed": root} for vid in self.agents}
-            self._episode += 1
-        raise RuntimeError(f"no merging vehicle came under RL control in {MAX_EMPTY_SCENARIOS} scenarios in a row")
+        raise AssertionError("unreachable: ScenarioSeeds.roots raises when it runs out")
 
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         live = set(self.agents)
