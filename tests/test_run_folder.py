@@ -58,6 +58,20 @@ def test_make_demo_twice_succeeds_into_the_same_folder(tmp_path, short):
     assert snapshot(out) == first
 
 
+def test_a_run_folder_with_its_plot_is_replaced_as_a_whole(tmp_path, short):
+    """`make demo` runs, then plots into the run folder; run twice, the second run replaces the folder, plot and
+    all (the old plot belongs to the old run), instead of refusing it as a folder of other files."""
+    from rampmerge.report.run_plot import plot_run
+
+    out = tmp_path / "results" / "demo"
+    assert run(short, 1, out) == 0
+    first = snapshot(out)
+    assert plot_run(out).name == "run.png"
+    assert run(short, 1, out) == 0
+    assert snapshot(out) == first  # the new run's files, and no stale run.png beside them
+    assert plot_run(out).is_file()
+
+
 def test_an_out_folder_with_other_files_is_refused_and_kept(tmp_path, short, capsys):
     out = tmp_path / "results"
     out.mkdir()

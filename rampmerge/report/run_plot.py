@@ -167,8 +167,9 @@ def run_figure(run: RunTables) -> Any:
 def plot_run(folder: str | Path, out: str | Path | None = None) -> Path:
     """Write the run's PNG (default ``RUN_DIR/run.png``) atomically; the path written."""
     from rampmerge.figures import save_png
+    from rampmerge.sim.runner import RUN_PLOT_FILE
 
     run = load_run(folder)
-    target = Path(out) if out is not None else run.folder / "run.png"
+    target = Path(out) if out is not None else run.folder / RUN_PLOT_FILE
     save_png(run_figure(run), target, metadata={"Software": None})
     return target

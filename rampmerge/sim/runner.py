@@ -84,6 +84,9 @@ def summary_columns(config: ExperimentConfig) -> list[str]:
 
 #: The files of a run folder (``rampmerge run``), summary.csv last. An existing ``--out`` is replaced as a whole
 #: only if it holds nothing else, so a mistyped ``--out`` (a results folder, a home directory) is never deleted.
+RUN_PLOT_FILE = "run.png"
+"""The default PNG of ``rampmerge plot RUN_DIR`` (:mod:`rampmerge.report.run_plot`)."""
+
 RUN_FILES = (
     "trajectories.csv",
     "events.csv",
@@ -92,6 +95,9 @@ RUN_FILES = (
     "config.toml",
     "manifest.json",
     "summary.csv",
+    # written into a finished run's folder by `rampmerge plot` (its default --out): it belongs to that run, and a
+    # new run into the folder replaces it with the rest (a stale plot must not survive beside new tables)
+    RUN_PLOT_FILE,
 )
 
 #: Markers in the names of a run's temporary siblings: ``.<name>.tmp-XXXX`` (the run being written; after the swap,
