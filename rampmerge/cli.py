@@ -46,14 +46,19 @@ def _out_dir(text: str) -> Path:
     return writable_folder(text, "--out")
 
 
-def _experiment_config(args: argparse.Namespace) -> ExperimentConfig:
-    """``--config`` (or the embedded default) with the ``--set key=value`` overrides, validated like the file."""
-    from rampmerge.config import config_from_dict, load_config
+def _config_table(args: argparse.Namespace) -> dict[str, object]:
+    """The table of ``--config`` (empty: the embedded default) with the ``--set key=value`` overrides; the caller
+    builds (and so validates) its config from it, like from the file."""
     from rampmerge.config_io import apply_overrides, load_toml
 
-    if not args.set:
-        return load_config(args.config)
-    return config_from_dict(apply_overrides(load_toml(args.config) if args.config else {}, args.set))
+    return apply_overrides(load_toml(args.config) if args.config else {}, args.set)
+
+
+def _experiment_config(args: argparse.Namespace) -> ExperimentConfig:
+    """``--config`` (or the embedded default) with the ``--set key=value`` overrides, validated like the file."""
+    from rampmerge.config import config_from_dict
+
+    return config_from_dict(_config_table(args))
 
 
 def _run_sim_options(args: argparse.Namespace, sim: SimConfig) -> dict[str, object]:
@@ -140,14 +145,10 @@ def cmd_nets(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     if args.iterations is not None and args.iterations < 1:  # 0 would train nothing yet report files written
         raise ConfigError("--iterations", args.iterations, "an integer >= 1")
-    from rampmerge.rl.train_sumo import TrainConfig, load_train_config
+    from rampmerge.config_io import from_mapping
+    from rampmerge.rl.train_sumo import TrainConfig
 
-    if args.set:
-        from rampmerge.config_io import apply_overrides, from_mapping, load_toml
-
-        cfg = from_mapping(TrainConfig, apply_overrides(load_toml(args.config) if args.config else {}, args.set))
-    else:
-        cfg = load_train_config(args.config)
+    cfg = from_mapping(TrainConfig, _config_table(args))
     if args.seed is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, seed=_seed(args.seed)))
     if args.iterations is not None:
@@ -155,10 +156,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.logger is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, logger=args.logger))
     logger_field = "--logger" if args.logger is not None else "ppo.logger"
-    from rampmerge.rl.ppo import make_logger, tensorboard_available
+    from rampmerge.rl.ppo import check_logger
 
-    if cfg.ppo.logger != "csv" and not tensorboard_available():
-        make_logger(cfg.ppo.logger, Path(args.out), logger_field)  # the one-line error, before any file is written
+    check_logger(cfg.ppo.logger, logger_field)  # before any file is written
     out = _out_dir(args.out)
     import torch
 

@@ -86,17 +86,13 @@ def render_run(
     if traj.empty:
         raise ConfigError("RUN_DIR", str(run_dir), "a run with at least one trajectory row")
 
-    # one frame per step: rows grouped by time, in time order (integer microseconds: exact keys)
-    t_us = (traj["time_s"].to_numpy(float) * 1e6).round().astype(np.int64)
-    order = np.argsort(t_us, kind="stable")
-    t_us = t_us[order]
+    # one frame per step
+    order, steps, starts, ends = _time_groups(traj["time_s"])
     ids = traj["vehicle_id"].to_numpy(str)[order]
     xs = traj["x_m"].to_numpy(float)[order]
     ys = traj["y_m"].to_numpy(float)[order]
     hs = np.nan_to_num(traj["heading_rad"].to_numpy(float)[order])
     modes = traj["control_mode"].fillna("").astype(str).to_numpy()[order]
-    steps, starts = np.unique(t_us, return_index=True)
-    ends = np.append(starts[1:], len(t_us))
     chosen = np.arange(0, len(steps), every)
     step_s = float(np.median(np.diff(steps))) / 1e6 if len(steps) > 1 else config.sim.step_length_s
 
@@ -166,6 +162,15 @@ def render_run(
     return RenderResult(path, len(images), observer_id, note)
 
 
+def _time_groups(time_s: object) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Rows grouped by time: (the stable order that sorts them by time, each distinct time in integer
+    microseconds (exact keys), the first and one-past-last sorted row of each time)."""
+    t_us = (np.asarray(time_s, dtype=float) * 1e6).round().astype(np.int64)
+    order = np.argsort(t_us, kind="stable")
+    keys, starts = np.unique(t_us[order], return_index=True)
+    return order, keys, starts, np.append(starts[1:], len(t_us))
+
+
 def _ghost_source(beliefs, traj, observer: str | None, geometry):
     """(function of a step's time in us -> (ghost mappings, AoI labels), observer id, note)."""
     if beliefs is None:
@@ -191,17 +196,13 @@ def _ghost_source(beliefs, traj, observer: str | None, geometry):
         raise ConfigError("--observer", observer, f"an observer of beliefs.csv ({shown}, ...)")
     mine = beliefs[observers == observer]
     mine = mine[np.isfinite(mine["believed_x_m"].to_numpy(float))]
-    b_us = (mine["time_s"].to_numpy(float) * 1e6).round().astype(np.int64)
-    order = np.argsort(b_us, kind="stable")
-    b_us = b_us[order]
+    order, instants, first, last = _time_groups(mine["time_s"])
     bx = mine["believed_x_m"].to_numpy(float)[order]
     by = mine["believed_y_m"].to_numpy(float)[order]
     aoi = mine["aoi_ms"].to_numpy(float)[order]
     # believed headings are not logged: a ghost takes the heading of the road at its believed position
     on_ramp = (bx < geometry.x_p_m) & (by < -1.5 * geometry.lane_width_m)
     bh = np.where(on_ramp, math.radians(geometry.ramp_angle_deg), 0.0)
-    instants, first = np.unique(b_us, return_index=True)
-    last = np.append(first[1:], len(b_us))
 
     def ghosts_at(t_us: int):
         k = int(np.searchsorted(instants, t_us, side="right")) - 1

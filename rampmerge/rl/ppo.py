@@ -380,14 +380,19 @@ def tensorboard_available() -> bool:
     return importlib.util.find_spec("tensorboard") is not None
 
 
-def make_logger(kind: str, out_dir: Path, field: str = "ppo.logger") -> Logger | None:
-    """TorchRL's logger of ``kind`` writing into ``out_dir`` (None for ``"csv"``: progress.csv is written anyway).
+def check_logger(kind: str, field: str = "ppo.logger") -> None:
+    """``"tensorboard"`` without the package installed is a :class:`ConfigError` naming ``field`` (callers check
+    before they write anything)."""
+    if kind != "csv" and not tensorboard_available():
+        raise ConfigError(field, kind, "csv (tensorboard is not installed: pip install 'rampmerge[rl]')")
 
-    ``"tensorboard"`` without the package installed is a :class:`ConfigError` naming ``field``."""
+
+def make_logger(kind: str, out_dir: Path, field: str = "ppo.logger") -> Logger | None:
+    """TorchRL's logger of ``kind`` writing into ``out_dir`` (None for ``"csv"``: progress.csv is written anyway);
+    :func:`check_logger` first."""
+    check_logger(kind, field)
     if kind == "csv":
         return None
-    if not tensorboard_available():
-        raise ConfigError(field, kind, "csv (tensorboard is not installed: pip install 'rampmerge[rl]')")
     from torchrl.record.loggers import TensorboardLogger
 
     return TensorboardLogger(exp_name=TENSORBOARD_DIR, log_dir=str(out_dir))
@@ -436,8 +441,7 @@ def train(
     progress = out / PROGRESS_NAME
     # the file is read before the environment starts, so a bad one is refused at once
     state = load_checkpoint(ckpt, checkpoint_field) if resume and ckpt.is_file() else None
-    if cfg.logger != "csv" and not tensorboard_available():
-        make_logger(cfg.logger, out, logger_field)  # raises the one-line error before the env starts
+    check_logger(cfg.logger, logger_field)  # before the env starts
     trainer = PPOTrainer(env_factory(), cfg, metadata)
     if state is not None:
         if not trainer.load_state(state, ckpt, checkpoint_field):  # from before checkpoints carried their rows

@@ -24,7 +24,7 @@ from typing import Any
 
 from rampmerge.atomic import write_text_atomic
 from rampmerge.config import ExperimentConfig
-from rampmerge.config_io import from_mapping, load_toml, require, to_mapping
+from rampmerge.config_io import require, to_mapping
 from rampmerge.rl.parallel_env import ParallelMergeEnv, _AutoReset
 from rampmerge.rl.ppo import PPOConfig
 from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
@@ -47,12 +47,6 @@ class TrainConfig:
         require(1 <= self.workers <= 64, "workers", self.workers, "1 .. 64")
         # 0 iterations would train nothing, yet the command would report progress.csv and checkpoint.pt
         require(self.ppo.iterations >= 1, "ppo.iterations", self.ppo.iterations, ">= 1")
-
-
-def load_train_config(path: str | Path | None) -> TrainConfig:
-    if path is None:
-        return TrainConfig()
-    return from_mapping(TrainConfig, load_toml(path))
 
 
 def make_env(scenario: ExperimentConfig, env_config: SumoEnvConfig) -> SumoMergeEnv:

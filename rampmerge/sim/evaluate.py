@@ -119,15 +119,9 @@ def validate_run(config: dict[str, object]) -> dict[str, object]:
 def prepare_runs(configs: list[dict[str, object]]) -> None:
     """Build every distinct network once, in the parent, before parallel workers look for it."""
     from rampmerge.config import config_from_dict
-    from rampmerge.sim.loop import resolve_net
+    from rampmerge.sim.loop import resolve_nets
 
-    seen: set[str] = set()
-    for config in configs:
-        experiment = config_from_dict(dict(config["experiment"]))  # type: ignore[arg-type]
-        key = repr((experiment.geometry, experiment.net_file))
-        if key not in seen:
-            seen.add(key)
-            resolve_net(experiment)
+    resolve_nets(config_from_dict(dict(config["experiment"])) for config in configs)  # type: ignore[arg-type]
 
 
 def run(config: dict[str, object], seed: int, out_dir: Path) -> dict[str, object]:

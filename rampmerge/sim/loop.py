@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -106,6 +106,17 @@ def resolve_net(config: ExperimentConfig) -> Path:
         check_net_matches(load_frame(path), config.geometry, path)
         return path
     return net_for(config.geometry)
+
+
+def resolve_nets(configs: Iterable[ExperimentConfig]) -> None:
+    """:func:`resolve_net` once per distinct (geometry, net_file): a sweep's parent builds and checks each net
+    before its parallel workers look for it (so they never race on the same cache file)."""
+    seen: set[str] = set()
+    for config in configs:
+        key = repr((config.geometry, config.net_file))
+        if key not in seen:
+            seen.add(key)
+            resolve_net(config)
 
 
 def draw_traffic(config: ExperimentConfig, seeds: RunSeeds, frame: NetFrame) -> list[VehicleSpec]:

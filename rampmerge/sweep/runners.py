@@ -27,7 +27,7 @@ from typing import Any
 
 from rampmerge import targets
 from rampmerge.errors import ConfigError
-from rampmerge.targets import TARGET as _TARGET
+from rampmerge.targets import is_target
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class RunnerSpec:
     def __post_init__(self) -> None:
         for field in ("run", "validate", "prepare"):
             value = getattr(self, field)
-            if value is not None and not _TARGET.match(value):
+            if value is not None and not is_target(value):
                 raise ConfigError(f"runner.{field}", value, "a 'module:function' string")
         if isinstance(self.chunk, bool) or not isinstance(self.chunk, int) or self.chunk < 1:
             raise ConfigError("runner.chunk", self.chunk, "an integer >= 1")
@@ -74,15 +74,9 @@ def validate_episode(config: Mapping[str, Any]) -> dict[str, Any]:
 def prepare_episode(configs: list[dict[str, Any]]) -> None:
     """Build every distinct network once, in the parent, before parallel workers look for it."""
     from rampmerge.config import config_from_dict
-    from rampmerge.sim.loop import resolve_net
+    from rampmerge.sim.loop import resolve_nets
 
-    seen: set[str] = set()
-    for config in configs:
-        experiment = config_from_dict(config)
-        key = repr((experiment.geometry, experiment.net_file))
-        if key not in seen:
-            seen.add(key)
-            resolve_net(experiment)
+    resolve_nets(config_from_dict(config) for config in configs)
 
 
 def run_episode(config: Mapping[str, Any], seed: int, out_dir: Path) -> dict[str, Any]:
@@ -148,6 +142,6 @@ def get_runner(name: str) -> RunnerSpec:
         return BUILTIN_RUNNERS[name]
     if name in _registered:
         return _registered[name]
-    if _TARGET.match(name):
+    if is_target(name):
         return RunnerSpec(name=name, run=name)
     raise ConfigError("runner", name, "one of " + ", ".join(runner_names()) + ", or a 'module:function' string")
