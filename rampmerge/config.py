@@ -8,6 +8,7 @@ config is saved next to every run's results (``config.toml``).
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -513,6 +514,16 @@ class ExperimentConfig:
 
 def config_from_dict(data: dict[str, Any]) -> ExperimentConfig:
     return from_mapping(ExperimentConfig, data)
+
+
+def experiment_config_of(source: ExperimentConfig | Mapping[str, Any] | None, field: str = "") -> ExperimentConfig:
+    """``source`` as a config: itself, built from its mapping (the TOML's tables; errors name the keys under
+    ``field``), or the embedded default for None. What the RL environments take as their scenario."""
+    if source is None:
+        return ExperimentConfig()
+    if isinstance(source, ExperimentConfig):
+        return source
+    return from_mapping(ExperimentConfig, source, field)
 
 
 def load_config(path: str | Path | None) -> ExperimentConfig:

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rampmerge.config import ExperimentConfig, config_from_dict, load_config
+from rampmerge.config import ExperimentConfig, experiment_config_of, load_config
 from rampmerge.errors import ConfigError
 from rampmerge.rl.protocol import StepResult
 from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
@@ -240,14 +240,10 @@ ScenarioLike = ExperimentConfig | Mapping[str, Any] | str | Path | None
 
 def resolve_scenario(config: ScenarioLike, lateral_only: bool = False) -> ExperimentConfig:
     """The env's scenario from ``config``; ``lateral_only`` forces ``merge.lateral_only`` (CACC keeps a)."""
-    if config is None:
-        scenario = ExperimentConfig()
-    elif isinstance(config, ExperimentConfig):
-        scenario = config
-    elif isinstance(config, Mapping):
-        scenario = config_from_dict(dict(config))
-    elif isinstance(config, str | Path):
+    if isinstance(config, str | Path):
         scenario = load_config(config)
+    elif config is None or isinstance(config, ExperimentConfig | Mapping):
+        scenario = experiment_config_of(config)
     else:
         raise ConfigError("config", type(config).__name__, "an ExperimentConfig, a mapping or a TOML path")
     if lateral_only and not scenario.merge.lateral_only:

@@ -74,7 +74,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from rampmerge.config import ExperimentConfig
+from rampmerge.config import ExperimentConfig, experiment_config_of
 from rampmerge.config_io import from_mapping, require
 from rampmerge.errors import ConfigError
 from rampmerge.rl.cursor import EnvCursor
@@ -98,12 +98,7 @@ _DONE_KEYS = ("done", "terminated", "truncated")
 def resolve_scenario(scenario: ExperimentConfig | Mapping[str, Any] | None, action_mode: str) -> ExperimentConfig:
     """The scenario as a config, with ``merge.lateral_only`` set for the lateral-only action mode."""
     require(action_mode in ACTION_MODES, "action_mode", action_mode, " or ".join(ACTION_MODES))
-    if scenario is None:
-        config = ExperimentConfig()
-    elif isinstance(scenario, ExperimentConfig):
-        config = scenario
-    else:
-        config = from_mapping(ExperimentConfig, scenario, "scenario")
+    config = experiment_config_of(scenario, "scenario")
     if action_mode == "lateral_only":
         return dataclasses.replace(config, merge=dataclasses.replace(config.merge, lateral_only=True))
     if config.merge.lateral_only:
