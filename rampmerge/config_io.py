@@ -29,7 +29,9 @@ def _convert(value: Any, annotation: Any, path: str) -> Any:
     if dataclasses.is_dataclass(annotation):
         if not isinstance(value, Mapping):
             raise ConfigError(path, value, f"a table of {annotation.__name__} fields")
-        return from_mapping(annotation, value, path)
+        # a table that names a preset of its own fields (the sidelink's ``profile``) fills the preset in first
+        expand = getattr(annotation, "expand_mapping", None)
+        return from_mapping(annotation, expand(value, path) if expand else value, path)
     if origin is Literal:
         choices = get_args(annotation)
         if value not in choices:
