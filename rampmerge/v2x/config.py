@@ -6,8 +6,9 @@ Every field carries its unit in the name or docstring and the paper's value as d
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from rampmerge.config_io import require
 
@@ -46,6 +47,57 @@ class MacConfig:
     """Threshold increase while too few candidates remain [dB]."""
     min_candidate_fraction: float = 0.2
     """Share of M_total that must survive exclusion and that forms S_B (standard: 0.2)."""
+    reselection_trigger: Literal["next-packet", "counter-expiry"] = "next-packet"
+    """When a reservation whose counter ran out is reselected. `next-packet` (TS 36.321 5.14.1.1): at the next packet
+    generation g, window [g + T1, g + T2]. `counter-expiry` (the authors' ns-3 platform): in the subframe t after the
+    last use (the counter reaching 0), window [t + T1, t + T2]; the packets generated afterwards go on the new
+    reservation's uses, each use y + k RRI carrying the packet generated lat = ((y - g_next - 1) mod RRI) + 1 ms
+    before it (g_next: the first packet the old reservation did not carry); a use with no such packet (y <= g_next)
+    stays empty but counts toward the counter, as in the authors' code. See docs/v2x.md."""
+    listen_before_first_ms: int = 0
+    """Sensing time of a joining vehicle before its first packet [ms]: the first packet (and selection) comes at
+    join + this + a random phase in [0, RRI). 0: today's uniform first pick from an empty history; 1000 fills the
+    whole sensing window (the authors' ns-3 MAC waits 2000-3000 subframes before its first selection)."""
+    departed_reservations: Literal["kept", "dropped"] = "kept"
+    """What receivers do with the sensed SCIs of a vehicle removed from the engine. `kept` (physical, the authors'
+    platform too): they stay in every sensing window, so its reservations are phantoms for up to 1 s. `dropped`: an
+    oracle for measurement only: every receiver forgets them (its S-RSSI contributions stay)."""
+    half_duplex_exclusion: bool = True
+    """TS 36.213 step 5: exclude candidates whose uses coincide with the reservations an SCI sent in a subframe the
+    vehicle transmitted in (so could not monitor) could have made. False (the authors' platform): no step 5; those
+    subframes merely have no sensing entries."""
+    sensing: Literal["window", "last-period"] = "window"
+    """How sensed SCIs exclude candidates. `window` (TS 36.213): the 1000-subframe window, SCIs projected by Q and
+    C_resel (`standard`) or by the counter they carry (`enhanced*`). `last-period` (the authors' rewritten selection):
+    a candidate (y, x) is occupied only if an SCI was seen at t = y mod RRI in the last RRI subframes the MAC knows
+    of (no projection, no counter), matched on (subframe, subchannel), on the subframe only for `enhanced`; its RSRP
+    is the dB mean of every SCI the MAC knows of at that position in the window; an unoccupied candidate has no
+    RSRP and ranks in step 8 with E = the empty value (0 mW linear, -200 dBm in dB), as the authors' code sets
+    both its averages to -200. See docs/v2x.md."""
+    sensing_delay_ms: int = 0
+    """Subframes before a selection at g whose sensing is not yet known to the MAC [ms]: the SCIs and S-RSSI of
+    [g - d, g) are invisible (both sensing readings). The authors' platform: 4 (its MAC runs 4 subframes ahead of
+    the PHY, which hands an SCI over one subframe after it, so the newest SCI a selection for g sees is at g - 5)."""
+    rsrp_measure: Literal["per-transmitter", "subframe-mean"] = "per-transmitter"
+    """PSSCH-RSRP of a sensed SCI. `per-transmitter` (TS 36.214): its own received power per resource element.
+    `subframe-mean` (the authors' platform): one linear mean per resource element over all sidelink signal received
+    in its subframe, 10 log10(sum of the subframe's S-RSSI over subchannels / K) - 10 log10(12 N_RB), K the
+    transmissions in that subframe; then the dB mean over the SCIs of the window at the same position (subframe mod
+    RRI, subchannel). See docs/v2x.md."""
+    rssi_average: Literal["linear", "db"] = "linear"
+    """Step 8's E_x,y. `linear` (TS 36.213): linear mean of S-RSSI over the monitored positions y - j spacing of the
+    window. `db` (the authors' platform): mean in dB of the received signal power (no noise) over every position of
+    the window, a position where no SCI was sensed on the subchannel (unmonitored, hidden by the sensing delay or
+    empty) counting as -200 dBm."""
+    rssi_spacing: Literal["rri", "100ms"] = "rri"
+    """Spacing of the past positions y - j P averaged in step 8: `rri` (P = the RRI, TS 36.213 for P_rsvp_TX < 100 ms;
+    the authors' code: positions mod 20) or `100ms` (P_step = 100, the paper's text "a 100-subframe interval")."""
+    sb_rounding: Literal["ceil", "floor"] = "ceil"
+    """|S_B| and the survivors step 7 needs: ceil(fraction M_total) (TS 36.213: ">= 0.2 M_total") or floor (the
+    authors' code: int(0.2 M_total) for both), at least 1."""
+    sb_ties: Literal["random", "earliest"] = "random"
+    """Order among equal E in step 8: `random` (S_A shuffled by the MAC stream) or `earliest` (the authors' stable
+    sort without shuffle: candidates earlier in the selection window, subframe-major, win)."""
 
     def __post_init__(self) -> None:
         require(self.scheme in SCHEMES, "mac.scheme", self.scheme, "one of " + ", ".join(SCHEMES))
@@ -66,6 +118,51 @@ class MacConfig:
             self.min_candidate_fraction,
             "a number in (0, 1]",
         )
+        require(
+            self.reselection_trigger in ("next-packet", "counter-expiry"),
+            "mac.reselection_trigger",
+            self.reselection_trigger,
+            "'next-packet' or 'counter-expiry'",
+        )
+        require(
+            isinstance(self.listen_before_first_ms, int)
+            and not isinstance(self.listen_before_first_ms, bool)
+            and 0 <= self.listen_before_first_ms <= 1000,
+            "mac.listen_before_first_ms",
+            self.listen_before_first_ms,
+            "an integer in [0, 1000]",
+        )
+        require(
+            self.departed_reservations in ("kept", "dropped"),
+            "mac.departed_reservations",
+            self.departed_reservations,
+            "'kept' or 'dropped'",
+        )
+        require(
+            isinstance(self.half_duplex_exclusion, bool),
+            "mac.half_duplex_exclusion",
+            self.half_duplex_exclusion,
+            "true or false",
+        )
+        require(self.sensing in ("window", "last-period"), "mac.sensing", self.sensing, "'window' or 'last-period'")
+        require(
+            isinstance(self.sensing_delay_ms, int)
+            and not isinstance(self.sensing_delay_ms, bool)
+            and 0 <= self.sensing_delay_ms <= 20,
+            "mac.sensing_delay_ms",
+            self.sensing_delay_ms,
+            "an integer in [0, 20]",
+        )
+        require(
+            self.rsrp_measure in ("per-transmitter", "subframe-mean"),
+            "mac.rsrp_measure",
+            self.rsrp_measure,
+            "'per-transmitter' or 'subframe-mean'",
+        )
+        require(self.rssi_average in ("linear", "db"), "mac.rssi_average", self.rssi_average, "'linear' or 'db'")
+        require(self.rssi_spacing in ("rri", "100ms"), "mac.rssi_spacing", self.rssi_spacing, "'rri' or '100ms'")
+        require(self.sb_rounding in ("ceil", "floor"), "mac.sb_rounding", self.sb_rounding, "'ceil' or 'floor'")
+        require(self.sb_ties in ("random", "earliest"), "mac.sb_ties", self.sb_ties, "'random' or 'earliest'")
 
 
 @dataclass(frozen=True)
@@ -140,8 +237,14 @@ class ReceptionConfig:
     sci_rbs: int = 2
     """Resource blocks of the SCI (PSCCH) inside the subchannel [RB]."""
     bler_table: str = "auto"
-    """BLER-vs-SINR table: `auto` (by PSSCH RBs: 12 -> r05-12rb, 10 -> r07-10rb), `r05-12rb`, `r07-10rb`, or a path
-    to a CSV with columns sinr_db,bler."""
+    """BLER-vs-SINR table: `auto` (by PSSCH RBs: 12 -> r05-12rb, 10 -> r07-10rb), `r05-12rb`, `r07-10rb`,
+    `mcs20-8rb-awgn` (the authors' ns-3 platform: NIST AWGN BLER of MCS 20, for 10-RB subchannels = 2 SCI + 8 PSSCH
+    RBs; never picked by `auto`), or a path to a CSV with columns sinr_db,bler."""
+    sinr_gain_db: float = 0.0
+    """Gain added to every SINR before decoding [dB]: the TB's BLER lookup, its below-the-floor (propagation) check
+    and the SCI's `sinr` rule all see SINR + this (applied as a shift of the BLER table's SINR axis and of
+    ``sci_sinr_threshold_db``; sensing powers are untouched). 0 = none. The authors' ns-3 platform multiplies the
+    linear SINR by 4 ("average gain for SIMO"), i.e. 10 log10(4) = 6.02 dB, for PSSCH and PSCCH alike."""
     power_floor_dbm: float = -90.5
     """Received packet power below which neither SCI nor TB is decoded [dBm]."""
     sci_decoding: Literal["sinr", "tb"] = "sinr"
@@ -180,6 +283,9 @@ class ReceptionConfig:
             "'generation' or 'transmission'",
         )
         require(bool(self.bler_table), "reception.bler_table", self.bler_table, "a table name or CSV path")
+        require(
+            0.0 <= self.sinr_gain_db <= 20.0, "reception.sinr_gain_db", self.sinr_gain_db, "a number in [0, 20] dB"
+        )
 
     @property
     def pssch_rbs(self) -> int:
@@ -196,8 +302,29 @@ class SidelinkConfig:
     reception: ReceptionConfig = field(default_factory=ReceptionConfig)
     max_block_ms: int = 100
     """Longest block of subframes processed at once [ms]; bounds memory only, results do not depend on it."""
+    profile: str = "3gpp"
+    """A named group of switches (:mod:`rampmerge.v2x.profiles`): ``3gpp`` (TS 36.213 as written, the default) or
+    ``paper-platform`` (every departure of the authors' ns-3 platform). It fills in the values of its switches'
+    keys where the config does not set them; explicit keys win."""
+    switches: tuple[str, ...] = ()
+    """Further switches by name (:data:`rampmerge.v2x.profiles.SWITCH_NAMES`), applied like a profile's."""
+
+    @staticmethod
+    def expand_mapping(data: Mapping[str, Any], path: str) -> dict[str, Any]:
+        """The table with its profile's and switches' values filled in (``config_io.from_mapping`` calls this
+        before building the dataclass, so the resolved config shows every value used)."""
+        from rampmerge.v2x.profiles import expand_sidelink
+
+        return expand_sidelink(data, path or "v2x")
 
     def __post_init__(self) -> None:
+        from rampmerge.v2x.profiles import PROFILES, switches_of
+
+        require(self.profile in PROFILES, "profile", self.profile, "one of " + ", ".join(PROFILES))
+        switches_of(self.profile, self.switches, "")
+        require(
+            len(set(self.switches)) == len(self.switches), "switches", list(self.switches), "distinct switch names"
+        )
         require(
             self.mac.t1_ms <= self.max_block_ms <= 1000,
             "max_block_ms",

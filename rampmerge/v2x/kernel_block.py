@@ -15,7 +15,7 @@ import numpy as np
 
 from rampmerge.v2x.config import SENSING_WINDOW_MS
 from rampmerge.v2x.jit import kernel
-from rampmerge.v2x.kernel_mac import SCHEME_RANDOM, choose, exclusion
+from rampmerge.v2x.kernel_mac import O_SUBFRAME_MEAN, SCHEME_RANDOM, choose, exclusion
 from rampmerge.v2x.kernel_math import (
     P_BREAKPOINT_M,
     P_DECORRELATION_M,
@@ -321,19 +321,23 @@ def select_in_block(
     bler_log10: np.ndarray,
     sci_by_tb: bool,
     cut_m: float,
+    opts: np.ndarray,
 ) -> tuple[int, float, int]:
     """One selection at generation instant ``g`` by ``uid``: its sensing history of [g - 1000, g), then steps 4-8.
 
     The history is the stored records of earlier blocks that ``uid`` decoded (``rec`` rows subframe, subchannel,
     counter; ``rec_rsrp`` its RSRP row, -inf: not decoded) plus the block's transmissions before g evaluated for this
     one receiver (all of them are known: later selections only add uses at >= their own g + T1 > g), and its S-RSSI
-    ring with the block's part recomputed. Returns (chosen candidate index, final threshold, candidates left).
+    ring with the block's part recomputed. ``opts``: the MAC switches (kernel_mac.O_*; under rsrp_measure
+    "subframe-mean" the transmissions of each subframe of the window are counted too). Returns (chosen candidate
+    index, final threshold, candidates left).
     """
     if scheme == SCHEME_RANDOM:  # no sensing: no history
         remaining = np.ones(cand_y.size, dtype=np.bool_)
         silent = np.zeros((SENSING_WINDOW_MS, subchannels))
+        none = np.zeros(0, dtype=np.int64)
         chosen = choose(
-            False, g, cand_y, cand_x, remaining, need, np.zeros(0, dtype=np.int64), silent, rri_ms, tie, pick
+            False, g, cand_y, cand_x, remaining, need, none, silent, rri_ms, tie, pick, opts, none, none, remaining
         )
         return chosen, threshold_dbm, cand_y.size
     start = g - SENSING_WINDOW_MS
@@ -459,7 +463,13 @@ def select_in_block(
                 rssi[b0 - start + i, ch] = gsum[i * subchannels + ch]
     own_tx = own[:n_own]
     sci_rri = np.full(k, rri_ms, dtype=np.int64)
-    remaining, threshold = exclusion(
+    tx_count = np.zeros(SENSING_WINDOW_MS, dtype=np.int64)
+    if opts[O_SUBFRAME_MEAN]:  # K of each subframe: every transmission in it (records and the block's before g)
+        for i in range(lo, rec_len):
+            tx_count[rec[0, i] - start] += 1
+        for j in range(order.size):
+            tx_count[rows[R_SUBFRAME, order[j]] - start] += 1
+    remaining, threshold, occupied = exclusion(
         scheme,
         g,
         counter,
@@ -475,8 +485,15 @@ def select_in_block(
         sci_counter[:k],
         sci_rsrp[:k],
         own_tx,
+        opts,
+        rssi,
+        tx_count,
+        rsrp_offset_db,
     )
-    chosen = choose(True, g, cand_y, cand_x, remaining, need, own_tx, rssi, rri_ms, tie, pick)
+    chosen = choose(
+        True, g, cand_y, cand_x, remaining, need, own_tx, rssi, rri_ms, tie, pick, opts, sci_sub[:k], sci_ch[:k],
+        occupied,
+    )  # fmt: skip
     n_left = 0
     for i in range(remaining.size):
         if remaining[i]:

@@ -20,6 +20,18 @@ SCHEME_ENHANCED_RESOURCE = 2  # exact projection, (subframe, subchannel) overlap
 SCHEME_RANDOM = 3
 NEG_INF = -np.inf
 
+# Indices into the int64 option vector of rampmerge.v2x.mac.mac_options (the switches of issue 15; all 0 / the RRI
+# reproduce TS 36.213 as before).
+O_NO_HALF_DUPLEX = 0  # 1: no step 5
+O_LAST_PERIOD = 1  # 1: sensing "last-period"
+O_DELAY_MS = 2  # sensing_delay_ms
+O_SUBFRAME_MEAN = 3  # 1: rsrp_measure "subframe-mean"
+O_RSSI_DB = 4  # 1: rssi_average "db"
+O_RSSI_SPACING_MS = 5  # spacing of the step-8 positions [ms]
+O_SB_EARLIEST = 6  # 1: sb_ties "earliest"
+N_OPTIONS = 7
+EMPTY_DBM = -200.0  # the authors' value of an unsensed position / unoccupied candidate
+
 
 @kernel
 def standard_q(now: int, subframe: int, rri_ms: int) -> int:
@@ -163,6 +175,94 @@ def half_duplex_excluded(
 
 
 @kernel
+def visible_mask(sci_sub: np.ndarray, now: int, delay: int) -> np.ndarray:
+    """SCIs the MAC knows of at a selection at ``now``: all, or those before now - delay (sensing_delay_ms)."""
+    keep = np.ones(sci_sub.size, dtype=np.bool_)
+    if delay > 0:
+        for k in range(sci_sub.size):
+            keep[k] = sci_sub[k] < now - delay
+    return keep
+
+
+@kernel
+def subframe_mean_rsrp(
+    now: int, sci_sub: np.ndarray, own_rsrp: np.ndarray, rssi_mw: np.ndarray, tx_count: np.ndarray, offset_db: float
+) -> np.ndarray:
+    """rsrp_measure "subframe-mean": per SCI, 10 log10(S / K) - offset_db with S the received power of its subframe
+    summed over every subchannel (the S-RSSI row) and K the transmissions in that subframe (``tx_count``; 0: not
+    recorded, K = the subchannels that carried power); an SCI outside the rows keeps its own value."""
+    start = now - SENSING_WINDOW_MS
+    out = own_rsrp.copy()
+    for k in range(sci_sub.size):
+        row = sci_sub[k] - start
+        if row < 0 or row >= rssi_mw.shape[0]:
+            continue
+        total = 0.0
+        occupied = 0
+        for ch in range(rssi_mw.shape[1]):
+            total += rssi_mw[row, ch]
+            if rssi_mw[row, ch] > 0.0:
+                occupied += 1
+        n_tx = tx_count[row] if tx_count[row] > 0 else occupied
+        out[k] = 10.0 * np.log10(total / n_tx) - offset_db if total > 0.0 and n_tx > 0 else EMPTY_DBM
+    return out
+
+
+@kernel
+def position_mean_db(sci_sub: np.ndarray, sci_ch: np.ndarray, rsrp: np.ndarray, period: int) -> np.ndarray:
+    """Per SCI, the dB mean of ``rsrp`` over the SCIs at its position (subframe mod period, subchannel)."""
+    n = sci_sub.size
+    out = np.empty(n)
+    if n == 0:
+        return out
+    n_ch = sci_ch.max() + 1
+    total = np.zeros((period, n_ch))
+    count = np.zeros((period, n_ch), dtype=np.int64)
+    for k in range(n):
+        total[sci_sub[k] % period, sci_ch[k]] += rsrp[k]
+        count[sci_sub[k] % period, sci_ch[k]] += 1
+    for k in range(n):
+        pos, ch = sci_sub[k] % period, sci_ch[k]
+        out[k] = total[pos, ch] / count[pos, ch]
+    return out
+
+
+@kernel
+def last_period_blocking(
+    now: int,
+    cand_y: np.ndarray,
+    cand_x: np.ndarray,
+    period: int,
+    match_subchannel: bool,
+    sci_sub: np.ndarray,
+    sci_ch: np.ndarray,
+    sci_rsrp: np.ndarray,
+) -> np.ndarray:
+    """sensing "last-period" (the authors' selection): per candidate, -inf unless an SCI was seen at a subframe
+    t = y mod period with t >= now - period (on its subchannel when ``match_subchannel``); then the dB mean RSRP of
+    every given SCI at that position. The SCIs are those the MAC knows of (after the sensing delay)."""
+    m = cand_y.size
+    out = np.full(m, NEG_INF)
+    if m == 0 or sci_sub.size == 0:
+        return out
+    n_ch = max(cand_x.max(), sci_ch.max()) + 1 if match_subchannel else 1
+    total = np.zeros((period, n_ch))
+    count = np.zeros((period, n_ch), dtype=np.int64)
+    occupied = np.zeros((period, n_ch), dtype=np.bool_)
+    for k in range(sci_sub.size):
+        pos, ch = sci_sub[k] % period, sci_ch[k] if match_subchannel else 0
+        total[pos, ch] += sci_rsrp[k]
+        count[pos, ch] += 1
+        if sci_sub[k] >= now - period:
+            occupied[pos, ch] = True
+    for i in range(m):
+        pos, ch = cand_y[i] % period, cand_x[i] if match_subchannel else 0
+        if occupied[pos, ch]:
+            out[i] = total[pos, ch] / count[pos, ch]
+    return out
+
+
+@kernel
 def exclusion(
     scheme: int,
     now: int,
@@ -179,17 +279,37 @@ def exclusion(
     sci_counter: np.ndarray,
     sci_rsrp: np.ndarray,
     own_tx: np.ndarray,
-) -> tuple[np.ndarray, float]:
-    """Steps 4-7: (remaining mask, final threshold dBm)."""
+    opts: np.ndarray,
+    rssi_mw: np.ndarray,
+    tx_count: np.ndarray,
+    rsrp_offset_db: float,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """Steps 4-7: (remaining mask, final threshold dBm, occupied mask: some sensed reservation is on the candidate).
+
+    ``opts`` (O_*) selects the switches; ``rssi_mw`` (the window's S-RSSI rows), ``tx_count`` (transmissions per
+    row) and ``rsrp_offset_db`` only serve rsrp_measure "subframe-mean"."""
     m = cand_y.size
     if scheme == SCHEME_RANDOM:
-        return np.ones(m, dtype=np.bool_), threshold_dbm
+        return np.ones(m, dtype=np.bool_), threshold_dbm, np.zeros(m, dtype=np.bool_)
+    keep = visible_mask(sci_sub, now, opts[O_DELAY_MS])
+    v_sub, v_ch, v_rri, v_counter = sci_sub[keep], sci_ch[keep], sci_rri[keep], sci_counter[keep]
+    v_rsrp = sci_rsrp[keep]
+    if opts[O_SUBFRAME_MEAN]:
+        v_rsrp = subframe_mean_rsrp(now, v_sub, v_rsrp, rssi_mw, tx_count, rsrp_offset_db)
+        if not opts[O_LAST_PERIOD]:  # last-period averages per position itself
+            v_rsrp = position_mean_db(v_sub, v_ch, v_rsrp, rri_ms)
     n_own = own_uses(scheme, counter)
-    y_min = cand_y.min() if m else now
-    y_max = cand_y.max() if m else now
-    ps, pc, pr = project(scheme, now, y_min, y_max, rri_ms, sci_sub, sci_ch, sci_rri, sci_counter, sci_rsrp)
-    blocking = blocking_rsrp(cand_y, cand_x, ps, pc, pr, rri_ms, n_own, scheme != SCHEME_ENHANCED)
-    hd = half_duplex_excluded(now, cand_y, n_own, own_tx, rri_ms, rri_ms)
+    if opts[O_LAST_PERIOD]:
+        blocking = last_period_blocking(now, cand_y, cand_x, rri_ms, scheme != SCHEME_ENHANCED, v_sub, v_ch, v_rsrp)
+    else:
+        y_min = cand_y.min() if m else now
+        y_max = cand_y.max() if m else now
+        ps, pc, pr = project(scheme, now, y_min, y_max, rri_ms, v_sub, v_ch, v_rri, v_counter, v_rsrp)
+        blocking = blocking_rsrp(cand_y, cand_x, ps, pc, pr, rri_ms, n_own, scheme != SCHEME_ENHANCED)
+    if opts[O_NO_HALF_DUPLEX]:
+        hd = np.zeros(m, dtype=np.bool_)
+    else:
+        hd = half_duplex_excluded(now, cand_y, n_own, own_tx, rri_ms, rri_ms)
     top = blocking.max() if m else NEG_INF
     remaining = np.empty(m, dtype=np.bool_)
     while True:
@@ -207,31 +327,40 @@ def exclusion(
                 remaining[i] = blocking[i] <= threshold_dbm
             break
         threshold_dbm += step_db
-    return remaining, threshold_dbm
+    return remaining, threshold_dbm, blocking > NEG_INF
 
 
 @kernel
 def average_rssi_mw(
-    now: int, cand_y: np.ndarray, cand_x: np.ndarray, own_tx: np.ndarray, rssi_mw: np.ndarray, p_tx: int
+    now: int,
+    cand_y: np.ndarray,
+    cand_x: np.ndarray,
+    own_tx: np.ndarray,
+    rssi_mw: np.ndarray,
+    spacing: int,
+    delay: int,
 ) -> np.ndarray:
-    """Step 8 metric E_x,y: linear mean S-RSSI over monitored subframes y - j P_tx (j >= 1) in the window.
+    """Step 8 metric E_x,y: linear mean S-RSSI over monitored subframes y - j spacing (j >= 1) in the window (the
+    last ``delay`` subframes before now count as unmonitored: sensing_delay_ms).
 
     The sum runs over every j up to the latest candidate's, with 0 where a subframe is out of the window or
     unmonitored, in numpy's pairwise order (the order the replaced ``sum(axis=1)`` used)."""
     start = now - SENSING_WINDOW_MS
     m = cand_y.size
-    n_j = (cand_y.max() - start) // p_tx + 1 if m else 1
+    n_j = (cand_y.max() - start) // spacing + 1 if m else 1
     unmonitored = np.zeros(SENSING_WINDOW_MS, dtype=np.bool_)
     for k in range(own_tx.size):
         t = own_tx[k] - start
         if 0 <= t < SENSING_WINDOW_MS:
             unmonitored[t] = True
+    for t in range(max(SENSING_WINDOW_MS - delay, 0), SENSING_WINDOW_MS):
+        unmonitored[t] = True
     out = np.zeros(m)
     vals = np.empty(n_j)
     for i in range(m):
         count = 0
         for jj in range(n_j):
-            past = cand_y[i] - (jj + 1) * p_tx
+            past = cand_y[i] - (jj + 1) * spacing
             row = min(max(past - start, 0), SENSING_WINDOW_MS - 1)
             if start <= past < now and not unmonitored[row]:
                 vals[jj] = rssi_mw[row, cand_x[i]]
@@ -240,6 +369,45 @@ def average_rssi_mw(
                 vals[jj] = 0.0
         total = pairwise_sum(vals, 0, n_j)
         out[i] = total / count if count > 0 else 0.0
+    return out
+
+
+@kernel
+def average_rssi_db(
+    now: int,
+    cand_y: np.ndarray,
+    cand_x: np.ndarray,
+    rssi_mw: np.ndarray,
+    spacing: int,
+    delay: int,
+    sci_sub: np.ndarray,
+    sci_ch: np.ndarray,
+) -> np.ndarray:
+    """rssi_average "db" (the authors' step 8): the mean in dB of the S-RSSI over every position y - j spacing
+    (j >= 1) of the window, a position counting as -200 dBm unless an SCI the MAC knows of (before now - delay) was
+    sensed there on the candidate's subchannel and the subchannel carried power (own-transmission subframes have no
+    SCI, so they count as -200 too)."""
+    start = now - SENSING_WINDOW_MS
+    n_ch = rssi_mw.shape[1]
+    sensed = np.zeros((SENSING_WINDOW_MS, n_ch), dtype=np.bool_)
+    for k in range(sci_sub.size):
+        row = sci_sub[k] - start
+        if 0 <= row < SENSING_WINDOW_MS and sci_sub[k] < now - delay and 0 <= sci_ch[k] < n_ch:
+            sensed[row, sci_ch[k]] = True
+    m = cand_y.size
+    out = np.empty(m)
+    for i in range(m):
+        total = 0.0
+        n_pos = 0
+        past = cand_y[i] - spacing
+        while past >= start:
+            if past < now:
+                row = past - start
+                n_pos += 1
+                p = rssi_mw[row, cand_x[i]]
+                total += 10.0 * np.log10(p) if sensed[row, cand_x[i]] and p > 0.0 else EMPTY_DBM
+            past -= spacing
+        out[i] = total / n_pos if n_pos > 0 else EMPTY_DBM
     return out
 
 
@@ -256,15 +424,34 @@ def choose(
     p_tx: int,
     tie: np.ndarray,
     pick: float,
+    opts: np.ndarray,
+    sci_sub: np.ndarray,
+    sci_ch: np.ndarray,
+    occupied: np.ndarray,
 ) -> int:
-    """Step 8 and the draw: S_B = the ``need`` remaining candidates of lowest E (ties by ``tie``), then the
-    candidate at ``pick`` in S_B. Returns its index in the candidate arrays."""
+    """Step 8 and the draw: S_B = the ``need`` remaining candidates of lowest E (ties by ``tie``, or by candidate
+    order under sb_ties "earliest"), then the candidate at ``pick`` in S_B. Returns its index in the candidate
+    arrays. ``sci_sub``/``sci_ch`` (the sensed SCIs) serve rssi_average "db", ``occupied`` (exclusion's) sensing
+    "last-period" (an unoccupied candidate's E is the empty value); ``p_tx`` is the RRI."""
     idx = np.flatnonzero(remaining)
     if senses:
-        e = average_rssi_mw(now, cand_y[idx], cand_x[idx], own_tx, rssi_mw, p_tx)
-        # lexsort((tie, e)) as two stable sorts: by tie, then by e
-        by_tie = np.argsort(tie[idx], kind="mergesort")
-        order = by_tie[np.argsort(e[by_tie], kind="mergesort")]
+        spacing, delay = opts[O_RSSI_SPACING_MS], opts[O_DELAY_MS]
+        if opts[O_RSSI_DB]:
+            e = average_rssi_db(now, cand_y[idx], cand_x[idx], rssi_mw, spacing, delay, sci_sub, sci_ch)
+        else:
+            e = average_rssi_mw(now, cand_y[idx], cand_x[idx], own_tx, rssi_mw, spacing, delay)
+        if opts[O_LAST_PERIOD]:
+            empty = EMPTY_DBM if opts[O_RSSI_DB] else 0.0
+            for i in range(idx.size):
+                if not occupied[idx[i]]:
+                    e[i] = empty
+        if opts[O_SB_EARLIEST]:
+            # a stable sort of S_A in candidate order (the selection window's, subframe-major), no shuffle
+            order = np.argsort(e, kind="mergesort")
+        else:
+            # lexsort((tie, e)) as two stable sorts: by tie, then by e
+            by_tie = np.argsort(tie[idx], kind="mergesort")
+            order = by_tie[np.argsort(e[by_tie], kind="mergesort")]
         s_b = idx[order[:need]]
     else:
         s_b = idx

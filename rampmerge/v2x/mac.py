@@ -23,8 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from rampmerge.errors import ConfigError
-from rampmerge.v2x.config import SCHEMES, SENSING_WINDOW_MS, MacConfig
+from rampmerge.v2x.config import SCHEMES, SENSING_WINDOW_MS, MacConfig, ReceptionConfig
 from rampmerge.v2x.resources import selection_window
+
+RSRP_OFFSET_DB = 10.0 * math.log10(12 * ReceptionConfig().rbs_per_subchannel)
+"""PSSCH-RSRP normalisation of the default subchannel (12 subcarriers x 14 RBs) [dB]."""
 
 
 @dataclass(frozen=True)
@@ -54,6 +57,11 @@ class SensingHistory:
     """Subframes in the window in which the vehicle transmitted (so could not monitor)."""
     rssi_mw: np.ndarray
     """S-RSSI-like received power from other transmitters, shape (1000, subchannels), row i = subframe n-1000+i [mW]."""
+    transmissions: np.ndarray | None = None
+    """Transmissions in each subframe of the window (row i = subframe n-1000+i), the K of rsrp_measure
+    "subframe-mean"; None: not recorded, K = the subchannels that carried power (exact without co-channel overlap)."""
+    rsrp_offset_db: float = RSRP_OFFSET_DB
+    """Total power -> power per resource element, 10 log10(12 N_RB) [dB] (rsrp_measure "subframe-mean")."""
 
     @staticmethod
     def silent(subchannels: int) -> SensingHistory:
@@ -155,18 +163,43 @@ def _sci_arrays(scis: SensedScis) -> tuple[np.ndarray, ...]:
 
 
 def candidates_needed(cfg: MacConfig, m_total: int) -> int:
-    """|S_B|: the share of M_total that must survive exclusion."""
-    return math.ceil(cfg.min_candidate_fraction * m_total - 1e-9)
+    """|S_B|, and the survivors step 7 needs: the share of M_total, rounded up (TS 36.213: ">= 0.2 M_total") or down
+    (``sb_rounding = "floor"``, the authors' int(0.2 M)), at least one."""
+    share = cfg.min_candidate_fraction * m_total
+    if cfg.sb_rounding == "floor":
+        return max(1, math.floor(share + 1e-9))
+    return math.ceil(share - 1e-9)
 
 
-def exclusion(
+def mac_options(cfg: MacConfig) -> np.ndarray:
+    """The switches of ``cfg`` as the kernels' int64 option vector (indices ``kernel_mac.O_*``)."""
+    from rampmerge.v2x import kernel_mac as k
+
+    opts = np.zeros(k.N_OPTIONS, dtype=np.int64)
+    opts[k.O_NO_HALF_DUPLEX] = not cfg.half_duplex_exclusion
+    opts[k.O_LAST_PERIOD] = cfg.sensing == "last-period"
+    opts[k.O_DELAY_MS] = cfg.sensing_delay_ms
+    opts[k.O_SUBFRAME_MEAN] = cfg.rsrp_measure == "subframe-mean"
+    opts[k.O_RSSI_DB] = cfg.rssi_average == "db"
+    opts[k.O_RSSI_SPACING_MS] = cfg.rri_ms if cfg.rssi_spacing == "rri" else 100
+    opts[k.O_SB_EARLIEST] = cfg.sb_ties == "earliest"
+    return opts
+
+
+def _measurements(history: SensingHistory) -> tuple[np.ndarray, np.ndarray, float]:
+    rssi = np.ascontiguousarray(history.rssi_mw, dtype=np.float64)
+    none = history.transmissions is None
+    count = np.zeros(rssi.shape[0], dtype=np.int64) if none else _ints(history.transmissions)
+    return rssi, count, float(history.rsrp_offset_db)
+
+
+def _exclusion(
     now: int, counter: int, strategy: SensingStrategy, cfg: MacConfig, history: SensingHistory
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Steps 4-7: (cand_y, cand_x, remaining mask, final threshold dBm)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
     from rampmerge.v2x import kernel_mac
 
     cand_y, cand_x = selection_window(now, cfg)
-    remaining, threshold = kernel_mac.exclusion(
+    remaining, threshold, occupied = kernel_mac.exclusion(
         strategy.code,
         now,
         counter,
@@ -178,8 +211,17 @@ def exclusion(
         cfg.threshold_step_db,
         *_sci_arrays(history.scis),
         _ints(history.own_tx_subframes),
+        mac_options(cfg),
+        *_measurements(history),
     )
-    return cand_y, cand_x, remaining, float(threshold)
+    return cand_y, cand_x, remaining, float(threshold), occupied
+
+
+def exclusion(
+    now: int, counter: int, strategy: SensingStrategy, cfg: MacConfig, history: SensingHistory
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Steps 4-7: (cand_y, cand_x, remaining mask, final threshold dBm)."""
+    return _exclusion(now, counter, strategy, cfg, history)[:4]
 
 
 def select_resource(
@@ -188,9 +230,10 @@ def select_resource(
     """Choose the resource for a reservation triggered at subframe ``now`` with new reselection ``counter``."""
     from rampmerge.v2x import kernel_mac
 
-    cand_y, cand_x, remaining, threshold = exclusion(now, counter, strategy, cfg, history)
+    cand_y, cand_x, remaining, threshold, occupied = _exclusion(now, counter, strategy, cfg, history)
     m_total = cand_y.size
-    # Always draw the same amount so that the MAC stream of a vehicle does not depend on the scheme's branch.
+    # Always draw the same amount so that the MAC stream of a vehicle does not depend on the scheme's branch (or on
+    # sb_ties: "earliest" draws the tie-breakers too and ignores them).
     tie = rng.random(m_total)
     pick = rng.random()
     rssi = np.ascontiguousarray(history.rssi_mw, dtype=np.float64)
@@ -206,5 +249,9 @@ def select_resource(
         cfg.rri_ms,
         tie,
         pick,
+        mac_options(cfg),
+        _ints(history.scis.subframe),
+        _ints(history.scis.subchannel),
+        occupied,
     )
     return Selection(int(cand_y[chosen]), int(cand_x[chosen]), threshold, int(remaining.sum()), m_total)

@@ -33,7 +33,7 @@ from rampmerge.v2x.beliefs import DeliveryBatch, VehicleStates
 from rampmerge.v2x.bler import resolve_bler_table
 from rampmerge.v2x.channel import channel_params, link_distance_m, noise_dbm, path_loss_db
 from rampmerge.v2x.config import SENSING_WINDOW_MS, SidelinkConfig
-from rampmerge.v2x.mac import candidates_needed, make_strategy
+from rampmerge.v2x.mac import candidates_needed, mac_options, make_strategy
 from rampmerge.v2x.resources import reselection_counter_range, selection_window
 from rampmerge.v2x.rng import key_from
 
@@ -102,11 +102,18 @@ class SidelinkEngine:
         self.config = config
         self._seed = seed
         self._strategy = make_strategy(config.mac.scheme)
+        self._mac_opts = mac_options(config.mac)  # the selection switches, for kernel_block.select_in_block
         self._bler = resolve_bler_table(config.reception.bler_table, config.reception.pssch_rbs)
         self._noise_dbm = noise_dbm(config.channel, config.reception.rbs_per_subchannel)
         self._noise_mw = 10.0 ** (self._noise_dbm / 10.0)
         self._params = channel_params(config.channel, config.reception, self._noise_dbm)
-        self._bler_sinr_db = np.asarray(self._bler.sinr_db, dtype=np.float64)
+        # reception.sinr_gain_db: decoding sees SINR + gain, i.e. the BLER curve and the SCI threshold move down by
+        # the gain (the kernels stay as they are; at 0 both subtractions are exact, so results are bit-identical)
+        from rampmerge.v2x.kernel_math import P_SCI_SINR_DB
+
+        gain_db = config.reception.sinr_gain_db
+        self._bler_sinr_db = np.asarray(self._bler.sinr_db, dtype=np.float64) - gain_db
+        self._params[P_SCI_SINR_DB] -= gain_db
         self._bler_log10 = np.log10(np.asarray(self._bler.bler, dtype=np.float64))
         self._shadow_key = np.uint64(key_from(shadow_seed(seed)))
         self._cut_m = cutoff_distance_m(config)
@@ -136,6 +143,7 @@ class SidelinkEngine:
             "active": (bool, False),
             "next_gen": (np.int64, 0),
             "resel_gen": (np.int64, 0),
+            "gen_after": (np.int64, 0),
             "res_next_tx": (np.int64, -1),
             "latency": (np.int64, 0),
             "subchannel": (np.int64, 0),
@@ -166,10 +174,10 @@ class SidelinkEngine:
         self._v, self._rssi_mw, self._own_tx, self._rsrp, self._cap = v, rssi, own, rsrp, cap
 
     def _alloc_records(self, cap: int) -> None:
-        """Records: SCIs of earlier blocks, time-sorted, rows subframe / subchannel / counter (``_rec``), and the
-        RSRP each vehicle decoded each at (``_rsrp[uid, record]``, float32, -inf: not decoded)."""
+        """Records: SCIs of earlier blocks, time-sorted, rows subframe / subchannel / counter / transmitter uid
+        (``_rec``), and the RSRP each vehicle decoded each at (``_rsrp[uid, record]``, float32, -inf: not decoded)."""
         n = self._rec_len
-        rec = np.zeros((3, cap), dtype=np.int64)
+        rec = np.zeros((4, cap), dtype=np.int64)
         # uninitialised: kernel_block.store_block writes every vehicle's entry of each record it stores (no big fills)
         rsrp = np.empty((self._cap, cap), dtype=np.float32)
         if self._rec_cap:
@@ -178,8 +186,8 @@ class SidelinkEngine:
         self._rec, self._rsrp, self._rec_cap = rec, rsrp, cap
 
     def add_vehicle(self, vehicle_id: Hashable) -> None:
-        """Vehicle joins at the current subframe; its first packet is generated at a random phase in [0, RRI) ms
-        (from its own MAC stream) and triggers its first selection."""
+        """Vehicle joins at the current subframe; it senses ``mac.listen_before_first_ms`` ms, then its first packet
+        is generated at a random phase in [0, RRI) ms (from its own MAC stream) and triggers its first selection."""
         if vehicle_id in self._uid_of and self._v["active"][self._uid_of[vehicle_id]]:
             raise ConfigError("vehicle_id", vehicle_id, "an id not already active in the engine")
         rri = self.config.mac.rri_ms
@@ -190,20 +198,26 @@ class SidelinkEngine:
         self._uid_of[vehicle_id] = uid
         rng = np.random.default_rng(vehicle_seed(self._seed, uid, SIDELINK_MAC))
         self._mac_rng.append(rng)
-        phase = int(rng.integers(rri))
+        first_gen = self._now + self.config.mac.listen_before_first_ms + int(rng.integers(rri))
         v = self._v
         v["active"][uid] = True
-        v["next_gen"][uid] = self._now + phase
-        v["resel_gen"][uid] = self._now + phase
+        v["next_gen"][uid] = first_gen
+        v["resel_gen"][uid] = first_gen
         v["channel_key"][uid] = key_from(vehicle_seed(self._seed, uid, SIDELINK_CHANNEL))
 
     def remove_vehicle(self, vehicle_id: Hashable) -> None:
-        """Vehicle leaves now; its queued packet is dropped, deliveries already in flight still arrive."""
+        """Vehicle leaves now; its queued packet is dropped, deliveries already in flight still arrive. Its SCIs
+        stay in the other vehicles' sensing records unless ``mac.departed_reservations`` is `dropped` (an oracle:
+        every receiver forgets them; the S-RSSI they added stays, the ring holds sums only)."""
         uid = self._uid_of.get(vehicle_id)
         if uid is None or not self._v["active"][uid]:
             raise ConfigError("vehicle_id", vehicle_id, "an id active in the engine")
         self._v["active"][uid] = False
         self._v["counter"][uid] = 0
+        if self.config.mac.departed_reservations == "dropped":
+            # removal happens between advance calls, so every SCI it sent is in the records by now
+            mine = np.flatnonzero(self._rec[3, : self._rec_len] == uid)
+            self._rsrp[:, mine] = -np.inf
 
     @property
     def now_subframe(self) -> int:
@@ -230,8 +244,14 @@ class SidelinkEngine:
         if until < self._now:
             raise ConfigError("until_subframe", until, f"a subframe >= now ({self._now})")
         # A reservation made at g is reselected at g + counter * RRI >= g + counter_lo * RRI (>= 500 ms for every
-        # Rel-14 RRI), so a block no longer than that sees at most one selection per vehicle.
-        block_ms = min(self.config.max_block_ms, self._counter_lo * self.config.mac.rri_ms)
+        # Rel-14 RRI), so a block no longer than that sees at most one selection per vehicle. Under counter-expiry
+        # the next trigger is the last use + 1 >= t + T1 + (counter_lo - 1) * RRI + 1 (a kept resource: t + C RRI).
+        rri, mac = self.config.mac.rri_ms, self.config.mac
+        if mac.reselection_trigger == "counter-expiry":
+            gap_ms = (self._counter_lo - 1) * rri + mac.t1_ms + 1
+        else:
+            gap_ms = self._counter_lo * rri
+        block_ms = min(self.config.max_block_ms, gap_ms)
         while self._now < until:
             b0 = self._now
             b1 = min(until, b0 + block_ms)
@@ -426,6 +446,8 @@ class SidelinkEngine:
             self._rec, self._rsrp, self._rec_len, act, tx_uid, tx_s, tx_ch, r["counter"], rsrp, gsum_all, b0,
             blk.b1 - b0, sc, self._rssi_mw, self._own_tx,
         )  # fmt: skip
+        # the transmitter of each record, in store_block's (stable, by subframe) order (departed_reservations)
+        self._rec[3, self._rec_len : self._rec_len + tx_uid.size] = tx_uid[np.argsort(tx_s, kind="stable")]
         self._rec_len += tx_uid.size
 
         if self._reception_observer is not None:
@@ -457,12 +479,19 @@ class SidelinkEngine:
                 self._alloc_records(max(2 * self._rec_cap, 4 * (self._rec_len + k)))
 
     def _reselect(self, uid: int, g: int, blk: _Block) -> None:
+        """The selection triggered at ``g``: a packet generation (`next-packet`, and every vehicle's first one) or
+        the subframe after the last use (`counter-expiry`). ``g_next`` is the first packet the old reservation did
+        not carry (g itself under next-packet); each use s carries the packet generated at s - latency."""
         v, cfg = self._v, self.config.mac
+        rri = cfg.rri_ms
         rng = self._mac_rng[uid]
         keep_draw = rng.random()
         counter = int(rng.integers(self._counter_lo, self._counter_hi + 1))
+        by_expiry = cfg.reselection_trigger == "counter-expiry"
+        expired = by_expiry and bool(v["has_reservation"][uid])
+        g_next = int(v["gen_after"][uid]) if expired else g
         if v["has_reservation"][uid] and keep_draw < cfg.keep_prob:
-            v["res_next_tx"][uid] = g + v["latency"][uid]
+            v["res_next_tx"][uid] = g_next + v["latency"][uid]
         else:
             cand_y, cand_x = selection_window(g, cfg)
             # Always draw the same amount so that the MAC stream of a vehicle does not depend on the scheme.
@@ -476,24 +505,35 @@ class SidelinkEngine:
                 blk.rows, blk.n, blk.b0, cfg.subchannels, blk.col_of, blk.act, blk.xy, blk.odo_at,
                 cache_k, cache_z0, cache_z1, self._shadow_key, v["channel_key"], self._params,
                 self._bler_sinr_db, self._bler_log10, self.config.reception.sci_decoding == "tb", self._cut_m,
+                self._mac_opts,
             )  # fmt: skip
             v["res_next_tx"][uid] = cand_y[chosen]
-            v["latency"][uid] = cand_y[chosen] - g
+            # under counter-expiry the window is not tied to a packet: the latency in [1, RRI] from g_next's grid
+            v["latency"][uid] = (cand_y[chosen] - g_next - 1) % rri + 1 if expired else cand_y[chosen] - g
             v["subchannel"][uid] = cand_x[chosen]
+        latency = int(v["latency"][uid])
+        last_use = int(v["res_next_tx"][uid]) + (counter - 1) * rri
+        v["gen_after"][uid] = last_use - latency + rri
+        v["resel_gen"][uid] = last_use + 1 if by_expiry else g + counter * rri
         v["counter"][uid] = counter
-        v["resel_gen"][uid] = g + counter * cfg.rri_ms
+        if v["res_next_tx"][uid] - latency < g_next:
+            # counter-expiry only: the first use comes before any new packet; it stays empty but, as in the
+            # authors' MAC (the counter falls at every reserved subframe), it counts
+            v["res_next_tx"][uid] += rri
+            v["counter"][uid] -= 1
         v["has_reservation"][uid] = True
         # Uses of the new reservation that fall inside the block.
-        first = int(v["res_next_tx"][uid])
+        first, left = int(v["res_next_tx"][uid]), int(v["counter"][uid])
         if first < blk.b1:
-            n_new = min(counter, (blk.b1 - 1 - first) // cfg.rri_ms + 1)
+            n_new = min(left, (blk.b1 - 1 - first) // rri + 1)
             i_in = np.arange(n_new)
-            s = first + i_in * cfg.rri_ms
+            s = first + i_in * rri
+            gen = s - latency  # before b0 only under counter-expiry (a packet generated just before the block)
             blk.append(
-                np.full(n_new, uid), s, np.full(n_new, v["subchannel"][uid]), counter - i_in, s - v["latency"][uid],
-                v["tx_count"][uid] + i_in, np.zeros(n_new),
+                np.full(n_new, uid), s, np.full(n_new, v["subchannel"][uid]), left - i_in, gen,
+                v["tx_count"][uid] + i_in, gen < blk.b0,
             )  # fmt: skip
-            v["res_next_tx"][uid] += n_new * cfg.rri_ms
+            v["res_next_tx"][uid] += n_new * rri
             v["counter"][uid] -= n_new
             v["tx_count"][uid] += n_new
 
