@@ -10,13 +10,17 @@ numbers.
 
 The run's ``v2x`` table is a whole :class:`~rampmerge.v2x.config.SidelinkConfig` (``v2x.mac.scheme``,
 ``v2x.mac.rri_ms``, ``v2x.channel.*``, ...), so a sweep can vary any of it; its defaults are the paper's
-Table of V2X parameters (RRI 20 ms, 3 subchannels, T1 = 4, T2 = 20, keep_prob 0).
+Table of V2X parameters (RRI 20 ms, 3 subchannels, T1 = 4, T2 = 20, keep_prob 0). Its ``scenario`` table is the
+rest of the scripted scenario's :class:`~rampmerge.v2x.scenarios.MergeScenarioConfig` (densities, speeds, the
+interferer box and motion, fixed counts per road, the geometry); ``interferers``, ``duration_s`` and ``warmup_s``
+stay run keys and are refused inside it. Three metric switches reproduce the authors' AoI bookkeeping (issue 15):
+``threshold_inclusive``, ``truth_neighbours`` and ``stats_start_s``; their defaults are the paper's definitions.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +43,12 @@ D_M: tuple[float, ...] = (50.0, 100.0, 150.0, 200.0)
 
 #: Keys of the run config before it took the full V2X config, and where each went.
 MOVED_KEYS = {"scheme": "v2x.mac.scheme"}
+
+#: MergeScenarioConfig fields that are the run's own keys: set at the top level, never in the ``scenario`` table.
+RUN_SCENARIO_KEYS: tuple[str, ...] = ("interferers", "duration_s", "warmup_s")
+
+TRUTH_WINDOW_M = 200.0
+"""``truth_neighbours``: a neighbour is refreshed only within this x distance (the authors' RefreshBuffer window)."""
 
 
 def _grid_ok(values: tuple[float, ...]) -> bool:
@@ -64,6 +74,20 @@ class MergeAoiRun:
     Paper: 50, 100, 150, 200."""
     v2x: SidelinkConfig = field(default_factory=SidelinkConfig)
     """The sidelink layer (MAC scheme and timing, channel, reception); see docs/v2x.md."""
+    scenario: MergeScenarioConfig = field(default_factory=MergeScenarioConfig)
+    """The scripted scenario (``scenario.density_min_veh_per_km``, ``scenario.interferer_box_m``, ...), all but its
+    ``interferers``, ``duration_s`` and ``warmup_s``, which are this run's keys above (refused here)."""
+    stats_start_s: float = 0.0
+    """Control-instant samples in the first this many seconds of the measured span are dropped [s] (beliefs still
+    evolve). The authors' ns-3 script counts from 5 s of a 40 s run; its vehicles stand still until then, so
+    ``warmup_s = 5``, ``duration_s = 35`` and 0 here is the same timeline."""
+    threshold_inclusive: bool = False
+    """AOR/PEOR count AoI >= AoI_th and error >= e_th (the authors' code) instead of > (the paper's definition)."""
+    truth_neighbours: int = 0
+    """0: every belief comes from deliveries. 2 (the authors' code, ``RefreshBuffer``): at each control instant of a
+    vehicle on the air before P, its nearest same-road vehicle ahead and nearest behind (among scenario vehicles on
+    the air, within 200 m in x) are refreshed with ground truth, as a delivery of age 0 at that instant, which
+    later deliveries overwrite; samples of those pairs at that instant have AoI 0 and error 0."""
 
     def __post_init__(self) -> None:
         require(0 <= self.interferers <= 500, "interferers", self.interferers, "an integer in [0, 500]")
@@ -72,15 +96,83 @@ class MergeAoiRun:
         for name in ("aoi_th_ms", "e_th_m", "d_m"):
             value = getattr(self, name)
             require(_grid_ok(value), name, list(value), "a non-empty list of distinct positive increasing numbers")
+        unset = MergeScenarioConfig()
+        for name in RUN_SCENARIO_KEYS:
+            value = getattr(self.scenario, name)
+            require(value == getattr(unset, name), f"scenario.{name}", value, f"unset: it is the run's key `{name}`")
+        require(
+            0.0 <= self.stats_start_s < self.duration_s,
+            "stats_start_s",
+            self.stats_start_s,
+            f"seconds in [0, duration_s={self.duration_s})",
+        )
+        require(
+            isinstance(self.threshold_inclusive, bool),
+            "threshold_inclusive",
+            self.threshold_inclusive,
+            "true or false",
+        )
+        require(
+            self.truth_neighbours in (0, 2) and not isinstance(self.truth_neighbours, bool),
+            "truth_neighbours",
+            self.truth_neighbours,
+            "0 (none) or 2 (nearest ahead and behind)",
+        )
+
+    def scenario_config(self) -> MergeScenarioConfig:
+        """The scripted scenario of this run: the ``scenario`` table with the run's interferers and timing."""
+        return replace(self.scenario, interferers=self.interferers, duration_s=self.duration_s, warmup_s=self.warmup_s)
+
+
+def truth_refreshes(
+    scn: MergeScenario, phase_ms: np.ndarray, start_ms: int, end_ms: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``truth_neighbours = 2``: (link, time_ms, x_m, y_m) of every ground-truth refresh, in time order.
+
+    At each control instant t of a scenario vehicle o on the air (from its lead-in until P), its nearest vehicle
+    ahead and nearest behind on the same road, among the scenario vehicles on the air at t and within
+    :data:`TRUTH_WINDOW_M` in x, are refreshed: link o * n + j, generated and delivered at t, at j's true position."""
+    n = scn.n_scenario
+    links, times, xs_out, ys_out = [], [], [], []
+    lead_in = scn.cfg.lead_in_m
+    for tick in np.arange(start_ms, end_ms, 100):
+        t_obs = tick + phase_ms
+        sigma = scn.sigma_m(t_obs)  # (n observers' instants, n vehicles)
+        on_air = (sigma >= -lead_in) & (sigma < scn.length_m[None, :])
+        ok = (t_obs < end_ms) & np.diagonal(on_air)
+        o = np.flatnonzero(ok)
+        if not o.size:
+            continue
+        xs, ys = scn.scenario_xy(t_obs[o])
+        x_o = xs[np.arange(o.size), o][:, None]
+        dx = xs - x_o
+        same = (scn.road[None, :] == scn.road[o][:, None]) & on_air[o] & (np.abs(dx) <= TRUTH_WINDOW_M)
+        same[np.arange(o.size), o] = False
+        for ahead in (True, False):
+            cand = same & ((dx > 0) if ahead else (dx < 0))
+            gap = np.where(cand, np.abs(dx), np.inf)
+            j = gap.argmin(axis=1)
+            has = np.isfinite(gap[np.arange(o.size), j])
+            rows = np.flatnonzero(has)
+            links.append(o[rows] * n + j[rows])
+            times.append(t_obs[o[rows]])
+            xs_out.append(xs[rows, j[rows]])
+            ys_out.append(ys[rows, j[rows]])
+    if not links:
+        return (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))
+    return (
+        np.concatenate(links).astype(np.int64),
+        np.concatenate(times).astype(np.int64),
+        np.concatenate(xs_out),
+        np.concatenate(ys_out),
+    )
 
 
 def control_instant_samples(run: MergeAoiRun, seed: int) -> dict[str, np.ndarray]:
-    """Control-instant samples (aoi_ms, error_m, distance_m) of one run."""
+    """Control-instant samples (aoi_ms, error_m, distance_m) of one run, with who and when: observer and target
+    (scenario vehicle indices) and time_ms (the observer's control instant)."""
     mob_seed, engine_seed, ctrl_seed = aoi_merge_streams(seed, run.interferers)
-    scn = MergeScenario(
-        MergeScenarioConfig(interferers=run.interferers, duration_s=run.duration_s, warmup_s=run.warmup_s),
-        np.random.default_rng(mob_seed),
-    )
+    scn = MergeScenario(run.scenario_config(), np.random.default_rng(mob_seed))
     engine = SidelinkEngine(run.v2x, engine_seed)
     for vid in scn.interferer_ids:
         engine.add_vehicle(vid)
@@ -110,7 +202,13 @@ def control_instant_samples(run: MergeAoiRun, seed: int) -> dict[str, np.ndarray
     gen, deliv, px, py = gen[keep], deliv[keep], px[keep], py[keep]
 
     phase = np.random.default_rng(ctrl_seed).integers(0, 100, n)
-    aoi_all, err_all, dist_all = [], [], []
+    if run.truth_neighbours:
+        # refreshes go after the deliveries: at a tie in time the refresh is the later write, as in the authors' code
+        r_link, r_ms, r_x, r_y = truth_refreshes(scn, phase, int(run.warmup_s * 1000), end_ms)
+        link, deliv, gen = np.concatenate([link, r_link]), np.concatenate([deliv, r_ms]), np.concatenate([gen, r_ms])
+        px, py = np.concatenate([px, r_x]), np.concatenate([py, r_y])
+    stats_from_ms = int(run.warmup_s * 1000) + round(run.stats_start_s * 1000)
+    aoi_all, err_all, dist_all, who_all = [], [], [], []
     for tick in np.arange(int(run.warmup_s * 1000), end_ms, 100):
         t_obs = tick + phase
         t_obs = t_obs[t_obs < end_ms]
@@ -118,6 +216,8 @@ def control_instant_samples(run: MergeAoiRun, seed: int) -> dict[str, np.ndarray
             continue
         obs_idx = np.arange(t_obs.size)
         o = obs_idx[scn.observed(t_obs)[obs_idx, obs_idx]]
+        if run.stats_start_s > 0:
+            o = o[t_obs[o] >= stats_from_ms]  # instants before the statistics start are not counted
         if not o.size:
             continue
         tq = t_obs[o]
@@ -134,10 +234,19 @@ def control_instant_samples(run: MergeAoiRun, seed: int) -> dict[str, np.ndarray
         aoi_all.append(np.where(has, q_ms - gen[last], np.inf))
         err_all.append(np.where(has, np.hypot(px[last] - xs[oo, tt], py[last] - ys[oo, tt]), np.inf))
         dist_all.append(dist)
+        who_all.append(np.stack([oo_v, tt, q_ms]).astype(np.int64))
+    if not aoi_all:  # no observer inside the area after the statistics start
+        empty = np.zeros(0, dtype=np.int64)
+        return {"aoi_ms": np.zeros(0), "error_m": np.zeros(0), "distance_m": np.zeros(0), "observer": empty,
+                "target": empty, "time_ms": empty}  # fmt: skip
+    who = np.concatenate(who_all, axis=1)
     return {
         "aoi_ms": np.concatenate(aoi_all),
         "error_m": np.concatenate(err_all),
         "distance_m": np.concatenate(dist_all),
+        "observer": who[0],
+        "target": who[1],
+        "time_ms": who[2],
     }
 
 
@@ -153,8 +262,9 @@ def summary_row(samples: Mapping[str, np.ndarray], run: MergeAoiRun | None = Non
     """AOR and PEOR on ``run``'s grids (default: the paper's), the mean AoI of heard pairs, the sample count."""
     run = run or MergeAoiRun()
     aoi_th, e_th, d_m = (np.asarray(g, dtype=np.float64) for g in (run.aoi_th_ms, run.e_th_m, run.d_m))
-    aor = aoi_over_rate(samples["aoi_ms"], samples["distance_m"], aoi_th, d_m)
-    peor = position_error_over_rate(samples["error_m"], samples["distance_m"], e_th, d_m)
+    inclusive = run.threshold_inclusive
+    aor = aoi_over_rate(samples["aoi_ms"], samples["distance_m"], aoi_th, d_m, inclusive=inclusive)
+    peor = position_error_over_rate(samples["error_m"], samples["distance_m"], e_th, d_m, inclusive=inclusive)
     row = {aor_column(th, d): float(aor[i, j]) for i, d in enumerate(run.d_m) for j, th in enumerate(run.aoi_th_ms)}
     row.update({peor_column(e, d): float(peor[i, j]) for i, d in enumerate(run.d_m) for j, e in enumerate(run.e_th_m)})
     heard = np.isfinite(samples["aoi_ms"])
@@ -164,22 +274,43 @@ def summary_row(samples: Mapping[str, np.ndarray], run: MergeAoiRun | None = Non
 
 
 # -- the sweep runner (``runner = "v2x-merge"``) ---------------------------------------------------------------
+_SIDELINK_FIELDS = frozenset(f.name for f in fields(SidelinkConfig))
+_SCENARIO_FIELDS = frozenset(f.name for f in fields(MergeScenarioConfig)) - set(RUN_SCENARIO_KEYS)
+
+
 def _run_config(config: Mapping[str, Any]) -> MergeAoiRun:
+    from rampmerge.v2x.profiles import expand_run
+
+    # v2x.profile / v2x.switches fill in their keys first (scenario and metric ones included; explicit keys win)
+    config = expand_run(config)
     for old, new in MOVED_KEYS.items():
         if old in config:
             raise ConfigError(old, config[old], f"no longer a key of the v2x-merge run; use {new}")
+    scenario = config.get("scenario")
+    if isinstance(scenario, Mapping):
+        for key in RUN_SCENARIO_KEYS:
+            if key in scenario:
+                raise ConfigError(f"scenario.{key}", scenario[key], f"not a scenario key; it is the run's `{key}`")
     try:
         return from_mapping(MergeAoiRun, config)
     except ConfigError as exc:
         # SidelinkConfig's own range checks name their field from the sidelink's root ("mac.rri_ms")
-        if exc.field.split(".")[0] in {"mac", "channel", "reception", "max_block_ms"}:
+        head = exc.field.split(".")[0]
+        if head in _SIDELINK_FIELDS:
             raise ConfigError(f"v2x.{exc.field}", exc.value, exc.allowed) from None
+        # and MergeScenarioConfig's from its own root ("interferer_box_m", "geometry.main_lanes")
+        if head in _SCENARIO_FIELDS:
+            raise ConfigError(f"scenario.{exc.field}", exc.value, exc.allowed) from None
         raise
 
 
 def validate_run(config: Mapping[str, Any]) -> dict[str, Any]:
-    """The resolved run config (every default filled in, the whole ``v2x`` table included)."""
-    return to_mapping(_run_config(config))
+    """The resolved run config (every default filled in, the whole ``v2x`` and ``scenario`` tables included; the
+    scenario's interferers and timing are the run's keys, so its table leaves them out and can be read back)."""
+    resolved = to_mapping(_run_config(config))
+    for key in RUN_SCENARIO_KEYS:
+        del resolved["scenario"][key]
+    return resolved
 
 
 def run(config: Mapping[str, Any], seed: int, out_dir: Path) -> dict[str, float]:

@@ -61,7 +61,28 @@ R07_10RB = BlerTable(
     (0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0),
     (1.0, 0.9, 0.7, 0.4, 0.13, 0.045, 0.017, 0.007, 0.001),
 )
-BUILTIN_TABLES: dict[str, BlerTable] = {t.name: t for t in (R05_12RB, R07_10RB)}
+MCS20_8RB_AWGN = BlerTable(
+    "mcs20-8rb-awgn",
+    (9.8, 10.0, 10.2, 10.4, 10.6, 10.8, 11.0, 11.2, 11.4, 11.6),
+    (1.0, 0.9992, 0.9904, 0.9352, 0.7756, 0.4664, 0.2152, 0.0564, 0.0116, 0.0016),
+)
+"""The authors' reception: the AWGN SISO BLER of MCS 20, first transmission, that their ns-3 C-V2X Mode 4 platform
+looks up for every PSSCH transport block (190-byte packets on a 10-RB subchannel, 2 SCI + 8 PSSCH RBs, MCS 20).
+
+Source: github.com/FabianEckermann/ns-3_c-v2x (commit c59e2c8a7a5af0984297fd668b3a7b2a99f98633),
+``src/lte/model/lte-phy-error-model.cc``: ``LtePhyErrorModel::GetPsschBler`` reads the NIST PUSCH AWGN tables
+``PuschAwgnSisoBlerCurveXaxis`` / ``PuschAwgnSisoBlerCurveYaxis`` at row 4 * MCS + HARQ = 80 (MCS 20, no HARQ:
+``harqInfoList`` is always empty on the V2X path of ``lte-spectrum-phy.cc``), SINR 9.8 .. 11.6 dB in 0.2 dB steps,
+BLER 1 below 9.8 dB and 0 above 11.6 dB (its trailing zeros are dropped here: above the last row this table is 0 as
+well). The NIST error model is the default there (``NistErrorModelEnabled`` true, ``FadingModel`` AWGN) and the
+example script sets ``mcs = 20``, ``sizeSubchannel = 10``, adjacent PSCCH/PSSCH. The lookup takes the linear mean
+SINR over the TB's RBs times 4 (see ``reception.sinr_gain_db``). The curve depends on the MCS only (the NIST tables
+carry no RB count); the name records the allocation it stands for. One departure: ns-3 interpolates BLER linearly
+in linear SINR between the 0.2 dB points, this table log-linearly in dB (up to 0.027 apart in BLER, near
+11.1 dB; under 0.05 dB apart along the SINR axis)."""
+BUILTIN_TABLES: dict[str, BlerTable] = {t.name: t for t in (R05_12RB, R07_10RB, MCS20_8RB_AWGN)}
+# `auto` stays within the R1-160284 family: the MCS-20 AWGN curve is another model (no fading, one MCS), so it is
+# named explicitly, never picked from an RB count
 _AUTO_BY_PSSCH_RBS = {12: R05_12RB, 10: R07_10RB}
 
 

@@ -283,9 +283,7 @@ class ReceptionConfig:
             "'generation' or 'transmission'",
         )
         require(bool(self.bler_table), "reception.bler_table", self.bler_table, "a table name or CSV path")
-        require(
-            0.0 <= self.sinr_gain_db <= 20.0, "reception.sinr_gain_db", self.sinr_gain_db, "a number in [0, 20] dB"
-        )
+        require(0.0 <= self.sinr_gain_db <= 20.0, "reception.sinr_gain_db", self.sinr_gain_db, "a number in [0, 20] dB")
 
     @property
     def pssch_rbs(self) -> int:
@@ -322,9 +320,7 @@ class SidelinkConfig:
 
         require(self.profile in PROFILES, "profile", self.profile, "one of " + ", ".join(PROFILES))
         switches_of(self.profile, self.switches, "")
-        require(
-            len(set(self.switches)) == len(self.switches), "switches", list(self.switches), "distinct switch names"
-        )
+        require(len(set(self.switches)) == len(self.switches), "switches", list(self.switches), "distinct switch names")
         require(
             self.mac.t1_ms <= self.max_block_ms <= 1000,
             "max_block_ms",

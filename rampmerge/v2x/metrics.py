@@ -14,9 +14,12 @@ import numpy as np
 from rampmerge.v2x.sidelink import CAUSE_NAMES
 
 
-def over_rate(values: np.ndarray, distance_m: np.ndarray, thresholds: np.ndarray, d_m: np.ndarray) -> np.ndarray:
+def over_rate(
+    values: np.ndarray, distance_m: np.ndarray, thresholds: np.ndarray, d_m: np.ndarray, *, inclusive: bool = False
+) -> np.ndarray:
     """Share of samples with distance < d whose value exceeds the threshold; shape (len(d_m), len(thresholds)).
 
+    ``inclusive``: a value equal to the threshold counts too (>=, the authors' code; the paper writes >).
     NaN where no sample lies within d.
     """
     values = np.asarray(values, dtype=np.float64)
@@ -24,20 +27,22 @@ def over_rate(values: np.ndarray, distance_m: np.ndarray, thresholds: np.ndarray
     th = np.atleast_1d(np.asarray(thresholds, dtype=np.float64))
     dd = np.atleast_1d(np.asarray(d_m, dtype=np.float64))
     within = distance_m[None, :] < dd[:, None]
-    over = values[None, :] > th[:, None]
+    over = values[None, :] >= th[:, None] if inclusive else values[None, :] > th[:, None]
     num = within.astype(np.int64) @ over.T.astype(np.int64)
     den = within.sum(axis=1)[:, None]
     return np.divide(num, den, out=np.full(num.shape, np.nan), where=den > 0)
 
 
-def aoi_over_rate(aoi_ms: np.ndarray, distance_m: np.ndarray, aoi_th_ms, d_m) -> np.ndarray:
+def aoi_over_rate(aoi_ms: np.ndarray, distance_m: np.ndarray, aoi_th_ms, d_m, *, inclusive: bool = False) -> np.ndarray:
     """AOR(AoI_th, d) from control-instant samples; shape (len(d_m), len(aoi_th_ms))."""
-    return over_rate(aoi_ms, distance_m, aoi_th_ms, d_m)
+    return over_rate(aoi_ms, distance_m, aoi_th_ms, d_m, inclusive=inclusive)
 
 
-def position_error_over_rate(error_m: np.ndarray, distance_m: np.ndarray, e_th_m, d_m) -> np.ndarray:
+def position_error_over_rate(
+    error_m: np.ndarray, distance_m: np.ndarray, e_th_m, d_m, *, inclusive: bool = False
+) -> np.ndarray:
     """PEOR(e_th, d) from control-instant samples; shape (len(d_m), len(e_th_m))."""
-    return over_rate(error_m, distance_m, e_th_m, d_m)
+    return over_rate(error_m, distance_m, e_th_m, d_m, inclusive=inclusive)
 
 
 def latest_delivery_index(

@@ -1,8 +1,10 @@
 """Random-direction mobility for pure-interference transmitters (numpy only).
 
 Each node moves in straight legs of exponentially distributed duration, with a uniform direction and a uniform
-speed per leg, and reflects at the edges of a rectangle (so the density over the box stays uniform). Positions
-are a pure function of time, so any subframe can be asked for in any order.
+speed per leg, and reflects at the edges of a rectangle (so the density over the box stays uniform). With
+``pause_s`` > 0 it stands still for that long after every leg, before the next direction (ns-3's
+RandomDirection2dMobilityModel pauses 2 s between legs; its legs end at the box's edge instead, see docs/v2x.md).
+Positions are a pure function of time, so any subframe can be asked for in any order.
 """
 
 from __future__ import annotations
@@ -20,7 +22,10 @@ def reflect(u: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray
 
 
 class RandomDirection:
-    """``n`` nodes in ``box = (x0, x1, y0, y1)`` (m) over ``horizon_s`` seconds."""
+    """``n`` nodes in ``box = (x0, x1, y0, y1)`` (m) over ``horizon_s`` seconds, pausing ``pause_s`` after each leg.
+
+    The draws are the same with and without pauses (durations, directions, speeds, start points, in that order):
+    a pause only delays the legs that follow it."""
 
     def __init__(
         self,
@@ -30,20 +35,25 @@ class RandomDirection:
         turn_mean_s: float,
         horizon_s: float,
         rng: np.random.Generator,
+        pause_s: float = 0.0,
     ) -> None:
         self.n = n
         self.box = box
+        self.pause_s = pause_s
         x0, x1, y0, y1 = box
         legs = max(2, math.ceil(3 * horizon_s / turn_mean_s) + 2)
         durations = rng.exponential(turn_mean_s, (n, legs))
-        self._start_s = np.concatenate([np.zeros((n, 1)), np.cumsum(durations, axis=1)[:, :-1]], axis=1)
+        self._move_s = durations
+        # leg k starts after the k earlier legs and their pauses (no pause: the sums the model always used)
+        ends = np.cumsum(durations + pause_s, axis=1) if pause_s > 0 else np.cumsum(durations, axis=1)
+        self._start_s = np.concatenate([np.zeros((n, 1)), ends[:, :-1]], axis=1)
         angle = rng.uniform(0.0, 2 * math.pi, (n, legs))
         speed = rng.uniform(speed_range_mps[0], speed_range_mps[1], (n, legs))
         self._speed = speed
         self._vx, self._vy = speed * np.cos(angle), speed * np.sin(angle)
         # Unfolded start point of every leg; folding into the box happens when positions are asked for.
         ux0, uy0 = rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)
-        span = np.diff(self._start_s, axis=1)
+        span = durations[:, :-1] if pause_s > 0 else np.diff(self._start_s, axis=1)  # distance is moved, not paused
         self._ux = np.concatenate([ux0[:, None], ux0[:, None] + np.cumsum(self._vx[:, :-1] * span, axis=1)], axis=1)
         self._uy = np.concatenate([uy0[:, None], uy0[:, None] + np.cumsum(self._vy[:, :-1] * span, axis=1)], axis=1)
 
@@ -61,8 +71,14 @@ class RandomDirection:
         start, ux, uy = self._start_s.take(flat), self._ux.take(flat), self._uy.take(flat)
         vx, vy = self._vx.take(flat), self._vy.take(flat)
         dt = t[:, None] - start
+        speed = self._speed.take(flat)
+        if self.pause_s > 0:
+            # past its moving time a leg stands at its end point, heading kept, speed 0, until the next leg starts
+            move = self._move_s.take(flat)
+            speed = np.where(dt < move, speed, 0.0)
+            dt = np.minimum(dt, move)
         x0, x1, y0, y1 = self.box
         x, fx = reflect(ux + vx * dt, x0, x1)
         y, fy = reflect(uy + vy * dt, y0, y1)
         heading = np.arctan2(vy * fy, vx * fx)
-        return x, y, heading, self._speed.take(flat)
+        return x, y, heading, speed

@@ -9,6 +9,9 @@ spatial Poisson process (density U(rho_min, rho_max) per road and seed), keep a 
 transmit from ``lead_in_m`` before the area until they leave it at P, and are observed (as observers and targets)
 inside it. Interference vehicles move by a random-direction model in a box around the area, reflecting at its edges.
 Positions are frozen during the MAC warm-up ("vehicles communicate for a certain duration before the movement").
+Three options reproduce the authors' ns-3 script (issue 15, docs/v2x.md "The authors' platform"): a fixed count of
+vehicles per road in a column before the area (``vehicles_per_road``), an explicit interferer box
+(``interferer_box_m``) and pauses between interferer legs (``interferer_pause_s``); their defaults are the above.
 
 The scripted scenario's reading of L_a: the adjusting area spans L_a *in x* on both roads, so the ramp is
 L_a / cos(angle) long along itself (203.1 m at 10 degrees). The SUMO net reads L_a along each road (its ramp is
@@ -17,6 +20,7 @@ L_a long, :meth:`RampGeometry.ramp_start_xy`). The recorded V2X regression diges
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,6 +50,20 @@ class MergeScenarioConfig:
     """Interferer box: the adjusting area's x span and the roads' y span, widened by this [m]."""
     warmup_s: float = 2.0
     duration_s: float = 40.0
+    interferer_box_m: tuple[float, float, float, float] | None = None
+    """Interferer box (x_min, x_max, y_min, y_max) in the paper frame [m]; none: the box around the adjusting area
+    (``box_margin_m``). The authors' ns-3 script: (-575, -175, -55, 5), the adjusting area and the 200 m before it
+    (their P is at x = -175 and their ramp starts at -375, as here with the default geometry)."""
+    interferer_pause_s: float = 0.0
+    """Interferers stand still this long after every leg of the random-direction model [s]. The authors' platform
+    (ns-3 RandomDirection2dMobilityModel defaults): 2 s, with leg speeds U(1, 2) m/s."""
+    vehicles_per_road: tuple[int, int] | None = None
+    """None: each road's vehicles arrive as a Poisson process at density U(density_min, density_max). (lo, hi): each
+    road gets a count U{lo..hi} instead, placed as the authors' ns-3 script places them (authors: (6, 7)): a column
+    ending U(0, 5) m before the adjusting area, spaced L_a / (count - 1) + U(-3, 3) m, the main road's column
+    shifted back so both are equally far from P (see :meth:`MergeScenario._column`). Speeds are drawn as before.
+    The column reaches about L_a + 25 m upstream; the authors' vehicles all transmit from the start, so pair it with
+    ``lead_in_m`` >= 250 (with the default 50 m the rear of the column is silent until it comes that close)."""
 
     def __post_init__(self) -> None:
         require(
@@ -63,6 +81,32 @@ class MergeScenarioConfig:
         require(0 <= self.interferers <= 500, "interferers", self.interferers, "an integer in [0, 500]")
         require(0 <= self.warmup_s <= 60, "warmup_s", self.warmup_s, "seconds in [0, 60]")
         require(0 < self.duration_s <= 3600, "duration_s", self.duration_s, "seconds in (0, 3600]")
+        box = self.interferer_box_m
+        require(
+            box is None
+            or (len(box) == 4 and all(math.isfinite(v) for v in box) and box[0] < box[1] and box[2] < box[3]),
+            "interferer_box_m",
+            None if box is None else list(box),
+            "none or [x_min, x_max, y_min, y_max] in m with x_min < x_max and y_min < y_max",
+        )
+        require(
+            0.0 <= self.interferer_pause_s <= 600.0,
+            "interferer_pause_s",
+            self.interferer_pause_s,
+            "seconds in [0, 600]",
+        )
+        per_road = self.vehicles_per_road
+        require(
+            per_road is None
+            or (
+                len(per_road) == 2
+                and all(isinstance(k, int) and not isinstance(k, bool) for k in per_road)
+                and 1 <= per_road[0] <= per_road[1] <= 200
+            ),
+            "vehicles_per_road",
+            None if per_road is None else list(per_road),
+            "none or [lo, hi] with 1 <= lo <= hi <= 200 vehicles",
+        )
 
     @property
     def area_start_x_m(self) -> float:
@@ -83,11 +127,17 @@ class MergeScenario:
         road, sigma0, speed = [], [], []
         v_max = cfg.speed_mean_mps + cfg.speed_spread_mps
         for r, length in ((0, g.adjusting_length_m), (1, self._ramp_len)):
-            rho = rng.uniform(cfg.density_min_veh_per_km, cfg.density_max_veh_per_km) / 1000.0
-            lo = -cfg.lead_in_m - v_max * total_s - 10.0
-            n = rng.poisson(rho * (length - lo))
-            road.append(np.full(n, r))
-            sigma0.append(np.sort(rng.uniform(lo, length, n)))
+            if cfg.vehicles_per_road is None:
+                rho = rng.uniform(cfg.density_min_veh_per_km, cfg.density_max_veh_per_km) / 1000.0
+                lo = -cfg.lead_in_m - v_max * total_s - 10.0
+                n = rng.poisson(rho * (length - lo))
+                road.append(np.full(n, r))
+                sigma0.append(np.sort(rng.uniform(lo, length, n)))
+            else:
+                column = self._column(length, rng)
+                n = column.size
+                road.append(np.full(n, r))
+                sigma0.append(column)
             speed.append(rng.uniform(cfg.speed_mean_mps - cfg.speed_spread_mps, v_max, n))
         self.road = np.concatenate(road)
         self.sigma0_m = np.concatenate(sigma0)
@@ -99,12 +149,31 @@ class MergeScenario:
         self.interferer_ids = tuple(f"i{k}" for k in range(cfg.interferers))
         self.index = {vid: i for i, vid in enumerate(self.ids + self.interferer_ids)}
 
+    def _column(self, length_m: float, rng: np.random.Generator) -> np.ndarray:
+        """Start road coordinates of one road's fixed count of vehicles (``vehicles_per_road``), increasing.
+
+        The authors' ns-3 script (``CutInMobilityModel::GetInitPosition``): count U{lo..hi}; the front vehicle
+        U(0, 5) m before the adjusting area, each next one L_a / (count - 1) + U(-3, 3) m behind the previous, so the
+        column spans about L_a upstream of the area; the main road's column starts L_ramp - L_a further back (their
+        ``200 (1 / cos 15 deg - 1)``), so that both columns are equally far from P. Draws, per road: the count, the
+        front offset, count jitters (the last unused, as in their loop), then the speeds as in the Poisson case."""
+        lo, hi = self.cfg.vehicles_per_road
+        n = int(rng.integers(lo, hi + 1))
+        front_m = rng.uniform(0.0, 5.0) + (self._ramp_len - length_m)
+        jitter_m = rng.uniform(-3.0, 3.0, n)
+        spacing_m = self.cfg.geometry.adjusting_length_m / (n - 1) if n > 1 else 0.0
+        behind_m = front_m + np.concatenate([[0.0], np.cumsum(spacing_m + jitter_m[:-1])])
+        return np.sort(-behind_m)
+
     def _init_interferers(self, rng: np.random.Generator) -> None:
         cfg, g = self.cfg, self.cfg.geometry
-        x0, x1 = cfg.area_start_x_m - cfg.box_margin_m, -g.merging_length_m + cfg.box_margin_m
-        y0 = -g.lane_width_m - self._ramp_len * self._sin - cfg.box_margin_m
-        y1 = cfg.box_margin_m
-        self.box = (x0, x1, y0, y1)
+        if cfg.interferer_box_m is None:
+            x0, x1 = cfg.area_start_x_m - cfg.box_margin_m, -g.merging_length_m + cfg.box_margin_m
+            y0 = -g.lane_width_m - self._ramp_len * self._sin - cfg.box_margin_m
+            y1 = cfg.box_margin_m
+            self.box = (x0, x1, y0, y1)
+        else:
+            self.box = tuple(float(v) for v in cfg.interferer_box_m)
         self._interferers = RandomDirection(
             cfg.interferers,
             self.box,
@@ -112,6 +181,7 @@ class MergeScenario:
             cfg.interferer_turn_mean_s,
             cfg.duration_s + 1.0,
             rng,
+            pause_s=cfg.interferer_pause_s,
         )
 
     def scenario_time_s(self, ms: np.ndarray) -> np.ndarray:
