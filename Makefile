@@ -12,7 +12,7 @@ TORCH_INDEX_URL ?=
 PIP_INDEX_FLAGS = $(if $(TORCH_INDEX_URL),--extra-index-url $(TORCH_INDEX_URL))
 CORE_VENV := .venv-core
 
-.PHONY: setup check-core demo test lint format nets bench fig-aor fig-peor fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table experiments demo-sweep train train-lateral train-smoke evaluate evaluate-lateral evaluate-v2x evaluate-shield evaluate-cacc-tp clean
+.PHONY: setup check-core demo test lint format nets bench fig-aor fig-peor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table experiments demo-sweep train train-lateral train-smoke evaluate evaluate-lateral evaluate-v2x evaluate-shield evaluate-cacc-tp clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -70,6 +70,15 @@ fig-aor: $(STAMP)  ## AOR and PEOR (one set of runs), SB-SPS vs both ESB-SPS rea
 
 fig-peor: fig-aor  ## the same runs and folder as fig-aor (peor.csv, peor_summary.csv, peor_diff.csv, peor.png)
 
+fig-aor-platform: $(STAMP)  ## fig-aor / fig-peor under the authors' platform (v2x.profile = "paper-platform") -> results/fig-aor-peor-platform/
+	$(BIN)/python experiments/v2x/fig_aor_peor.py --sweep experiments/fig_aor_platform$(if $(QUICK),_quick).toml --out results/fig-aor-peor-platform$(if $(QUICK),-quick) $(SWEEP_FLAGS)
+
+fig-platform: $(STAMP)  ## each switch of the authors' platform alone and all but one: ESB-SPS - SB-SPS -> results/fig-platform/
+	$(BIN)/python experiments/v2x/fig_platform.py --out results/fig-platform$(if $(QUICK),-quick) $(if $(QUICK),--quick) $(SWEEP_FLAGS)
+
+fig-esb-regimes: $(STAMP)  ## where ESB-SPS helps: threshold x interferers, subchannels x RRI, placement/range/density lines -> results/fig-esb-regimes/
+	$(BIN)/python experiments/v2x/fig_esb_regimes.py --out results/fig-esb-regimes$(if $(QUICK),-quick) $(if $(QUICK),--quick) $(SWEEP_FLAGS)
+
 fig-coupled: $(STAMP)  ## V2X-coupled merge: perfect vs SB-SPS vs ESB-SPS -> results/fig-coupled/ (tables + PNG)
 	$(BIN)/rampmerge sweep experiments/fig_coupled$(if $(QUICK),_quick).toml --out results/fig-coupled$(if $(QUICK),-quick) $(SWEEP_FLAGS)
 	$(BIN)/python experiments/coupled/fig_coupled.py results/fig-coupled$(if $(QUICK),-quick)
@@ -92,7 +101,7 @@ eval-table: $(STAMP)  ## every merge controller (CACC-TP, sumo-lc, full and late
 
 # Every paper experiment. The full fig-training trains 3 seeds (~1.5 h); QUICK=1 runs everything reduced with the
 # shipped policy in a few minutes (CI runs it).
-experiments: demo-sweep fig-aor fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table  ## every paper experiment
+experiments: demo-sweep fig-aor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table  ## every paper experiment
 
 demo-sweep: $(STAMP)  ## density x seeds sweep of the episode runner -> results/demo_sweep[_quick]/
 	$(BIN)/rampmerge sweep experiments/demo_sweep$(if $(QUICK),_quick).toml --out results/demo_sweep$(if $(QUICK),_quick) $(SWEEP_FLAGS)

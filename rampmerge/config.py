@@ -507,6 +507,15 @@ class ExperimentConfig:
     ids, lanes, lengths, width and merge point; checked when a run resolves it, :mod:`rampmerge.nets.check`)."""
 
     def __post_init__(self) -> None:
+        from rampmerge.v2x.profiles import study_switches
+
+        # the scenario and metric switches of the authors' platform belong to the scripted v2x-merge study
+        require(
+            not study_switches(self.v2x.switches),
+            "v2x.switches",
+            list(study_switches(self.v2x.switches)),
+            "sidelink switches only in a SUMO run (scenario and metric switches act in the v2x-merge study)",
+        )
         # the count bounds the run's memory; the V2X provider's is quadratic in it (MAX_V2X_VEHICLES_PER_RUN)
         limit = MAX_VEHICLES_PER_RUN
         if self.beliefs.mode == "v2x":

@@ -29,9 +29,7 @@ def _convert(value: Any, annotation: Any, path: str) -> Any:
     if dataclasses.is_dataclass(annotation):
         if not isinstance(value, Mapping):
             raise ConfigError(path, value, f"a table of {annotation.__name__} fields")
-        # a table that names a preset of its own fields (the sidelink's ``profile``) fills the preset in first
-        expand = getattr(annotation, "expand_mapping", None)
-        return from_mapping(annotation, expand(value, path) if expand else value, path)
+        return from_mapping(annotation, value, path)
     if origin is Literal:
         choices = get_args(annotation)
         if value not in choices:
@@ -92,6 +90,10 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], path: str = "") -> T:
     """
     if not isinstance(data, Mapping):
         raise ConfigError(path or "config", data, f"a table of {cls.__name__} fields")
+    # a table that names a preset of its own fields (the sidelink's ``profile``) fills the preset in first
+    expand = getattr(cls, "expand_mapping", None)
+    if expand is not None:
+        data = expand(data, path)
     hints = get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     prefix = f"{path}." if path else ""

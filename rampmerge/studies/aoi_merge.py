@@ -32,7 +32,7 @@ from rampmerge.seeding import aoi_merge_streams
 from rampmerge.v2x.config import SidelinkConfig
 from rampmerge.v2x.metrics import aoi_over_rate, latest_delivery_index, position_error_over_rate
 from rampmerge.v2x.scenarios import MergeScenario, MergeScenarioConfig
-from rampmerge.v2x.sidelink import SidelinkEngine
+from rampmerge.v2x.sidelink import CAUSE_NAMES, ReceptionBatch, SidelinkEngine
 
 AOI_TH_MS: tuple[float, ...] = tuple(float(t) for t in range(40, 121, 10))
 """AoI_th of the paper's AOR figure (ms): 40, 50, ..., 120."""
@@ -168,12 +168,51 @@ def truth_refreshes(
     )
 
 
-def control_instant_samples(run: MergeAoiRun, seed: int) -> dict[str, np.ndarray]:
+LINK_RANGE_M = 100.0
+"""Links counted in the run's link statistics: scenario transmitter and receiver closer than this (m), the d of the
+study's AOR(80 ms, 100 m)."""
+
+
+class LinkCounts:
+    """Outcome counts of scenario-to-scenario packets within :data:`LINK_RANGE_M` during the measured span: the
+    mechanism behind an AOR difference (half-duplex losses that ESB-SPS avoids against collisions it adds).
+
+    A reception observer of the engine: it keeps the (sender, receiver, cause) of near pairs; which uids are
+    scenario vehicles is known once the run has added them all (:meth:`row`)."""
+
+    def __init__(self, from_ms: int) -> None:
+        self.from_ms = from_ms
+        self._parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def __call__(self, batch: ReceptionBatch) -> None:
+        keep = (batch.subframe >= self.from_ms) & (batch.distance_m < LINK_RANGE_M)
+        self._parts.append((batch.tx_uid[keep], batch.rx_uid[keep], batch.cause[keep]))
+
+    def row(self, is_scenario_uid: np.ndarray) -> dict[str, float]:
+        """``pdr_100m``, the share of each loss cause (``loss_<cause>_100m``) among the counted packets and their
+        number ``packets_100m``."""
+        tx, rx, cause = (np.concatenate([p[i] for p in self._parts]) if self._parts else np.zeros(0, np.int64)
+                         for i in range(3))  # fmt: skip
+        both = is_scenario_uid[tx] & is_scenario_uid[rx]
+        counts = np.bincount(cause[both].astype(np.int64), minlength=len(CAUSE_NAMES))
+        total = int(counts.sum())
+        share = counts / total if total else np.full(len(CAUSE_NAMES), np.nan)
+        out = {"pdr_100m": float(share[0])}
+        out.update({f"loss_{name}_100m": float(share[i]) for i, name in enumerate(CAUSE_NAMES) if i > 0})
+        out["packets_100m"] = total
+        return out
+
+
+def control_instant_samples(
+    run: MergeAoiRun, seed: int, links: dict[str, float] | None = None
+) -> dict[str, np.ndarray]:
     """Control-instant samples (aoi_ms, error_m, distance_m) of one run, with who and when: observer and target
-    (scenario vehicle indices) and time_ms (the observer's control instant)."""
+    (scenario vehicle indices) and time_ms (the observer's control instant). ``links``, if given, receives the
+    run's link statistics (:class:`LinkCounts`) and the engine's selection statistics."""
     mob_seed, engine_seed, ctrl_seed = aoi_merge_streams(seed, run.interferers)
     scn = MergeScenario(run.scenario_config(), np.random.default_rng(mob_seed))
-    engine = SidelinkEngine(run.v2x, engine_seed)
+    counter = LinkCounts(round(run.warmup_s * 1000)) if links is not None else None
+    engine = SidelinkEngine(run.v2x, engine_seed, reception_observer=counter)
     for vid in scn.interferer_ids:
         engine.add_vehicle(vid)
     end_ms = round((run.warmup_s + run.duration_s) * 1000)
@@ -195,6 +234,9 @@ def control_instant_samples(run: MergeAoiRun, seed: int) -> dict[str, np.ndarray
     py = np.concatenate([b.y_m for b in batches])
     # engine uid -> scenario index (interferers -> -1)
     scn_of_uid = np.array([scn.index[v] if scn.index[v] < scn.n_scenario else -1 for v in engine.ids] + [-1])
+    if counter is not None:
+        links.update(counter.row(scn_of_uid >= 0))
+        links.update(engine.selection_stats())
     r_s, t_s = scn_of_uid[rx_uid], scn_of_uid[tx_uid]
     keep = (r_s >= 0) & (t_s >= 0)
     n = scn.n_scenario
@@ -315,4 +357,6 @@ def validate_run(config: Mapping[str, Any]) -> dict[str, Any]:
 
 def run(config: Mapping[str, Any], seed: int, out_dir: Path) -> dict[str, float]:
     run_config = _run_config(config)
-    return summary_row(control_instant_samples(run_config, seed), run_config)
+    links: dict[str, float] = {}
+    row = summary_row(control_instant_samples(run_config, seed, links), run_config)
+    return {**row, **links}

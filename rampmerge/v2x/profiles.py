@@ -59,8 +59,8 @@ SWITCHES: tuple[Switch, ...] = (
     ),
     Switch(
         "sensing-delay",
-        "sensing results reach the MAC 5 subframes late",
-        (("v2x.mac.sensing_delay_ms", 5),),
+        "sensing reaches the MAC late: the SCIs and S-RSSI of the last 4 subframes before a selection are unseen",
+        (("v2x.mac.sensing_delay_ms", 4),),
     ),
     Switch(
         "subframe-rsrp",
@@ -84,8 +84,8 @@ SWITCHES: tuple[Switch, ...] = (
     ),
     Switch(
         "sinr-x4",
-        "SINR multiplied by 4 (+6 dB) before decoding",
-        (("v2x.reception.sinr_gain_db", 6.0),),
+        "SINR multiplied by 4 (+6.02 dB) before decoding, PSSCH and PSCCH",
+        (("v2x.reception.sinr_gain_db", 6.0206),),
     ),
     Switch(
         "mcs20",
@@ -128,8 +128,8 @@ SWITCHES: tuple[Switch, ...] = (
     ),
     Switch(
         "authors-traffic",
-        "6 or 7 vehicles per road; statistics after the first 5 s of 40 s",
-        (("scenario.vehicles_per_road", (6, 7)), ("stats_start_s", 5.0)),
+        "6 or 7 vehicles per road in a column (all transmitting), standing for the first 5 s",
+        (("scenario.vehicles_per_road", (6, 7)), ("scenario.lead_in_m", 250.0), ("warmup_s", 5.0)),
     ),
 )
 

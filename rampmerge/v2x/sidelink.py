@@ -121,6 +121,7 @@ class SidelinkEngine:
         self._now = int(start_subframe)
         self._reception_observer = reception_observer
         self._transmission_observer = transmission_observer
+        self._selections, self._raised, self._threshold_raise_db = 0, 0, 0.0
         self._ids: list[Hashable] = []
         self._uid_of: dict[Hashable, int] = {}
         self._mac_rng: list[np.random.Generator] = []
@@ -498,7 +499,7 @@ class SidelinkEngine:
             tie = rng.random(cand_y.size)
             pick = rng.random()
             cache_k, cache_z0, cache_z1 = self._shadow_cache
-            chosen, _threshold, _left = self._k.select_in_block(
+            chosen, threshold, _left = self._k.select_in_block(
                 uid, g, counter, self._strategy.code, cand_y, cand_x, candidates_needed(cfg, cand_y.size),
                 cfg.rri_ms, cfg.rsrp_threshold_dbm, cfg.threshold_step_db, tie, pick,
                 self._rec, self._rec_len, self._rsrp[uid], self._rssi_mw[uid], self._own_tx[uid],
@@ -507,6 +508,10 @@ class SidelinkEngine:
                 self._bler_sinr_db, self._bler_log10, self.config.reception.sci_decoding == "tb", self._cut_m,
                 self._mac_opts,
             )  # fmt: skip
+            # the +3 dB loop's escalation, the mechanism behind a scheme's choice under load (selection_stats)
+            self._selections += 1
+            self._threshold_raise_db += threshold - cfg.rsrp_threshold_dbm
+            self._raised += threshold > cfg.rsrp_threshold_dbm
             v["res_next_tx"][uid] = cand_y[chosen]
             # under counter-expiry the window is not tied to a packet: the latency in [1, RRI] from g_next's grid
             v["latency"][uid] = (cand_y[chosen] - g_next - 1) % rri + 1 if expired else cand_y[chosen] - g
@@ -538,6 +543,17 @@ class SidelinkEngine:
             v["tx_count"][uid] += n_new
 
     # ----------------------------------------------------------------------------------------------- metrics
+    def selection_stats(self) -> dict[str, float]:
+        """Over every selection so far (kept resources not counted; `random` never raises): how many, the share
+        whose RSRP threshold had to be raised above ``mac.rsrp_threshold_dbm`` to keep |S_B| candidates, and the
+        mean raise [dB]."""
+        n = self._selections
+        return {
+            "selections": n,
+            "threshold_raised_share": self._raised / n if n else float("nan"),
+            "threshold_raise_mean_db": self._threshold_raise_db / n if n else float("nan"),
+        }
+
     def channel_busy_ratio(self, window_ms: int = 100) -> tuple[tuple[Hashable, ...], np.ndarray]:
         """CBR of each active vehicle over the last ``window_ms`` monitored subframes (S-RSSI > -94 dBm)."""
         act = np.flatnonzero(self._v["active"][: len(self._ids)])

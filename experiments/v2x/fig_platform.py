@@ -1,0 +1,142 @@
+"""fig-platform: how each switch of the authors' platform moves the ESB-SPS - SB-SPS difference.
+
+    python experiments/v2x/fig_platform.py --out results/fig-platform [--quick] [--jobs N]
+
+One ``v2x-merge`` sweep (the scripted merge scenario of fig-aor) whose cases are sets of the switches of
+:data:`rampmerge.v2x.profiles.SWITCHES` (``v2x.switches``): none (the 3GPP-exact default), each switch alone
+("add"), all of them (the ``paper-platform`` profile) and all but one ("drop"), each at 20 and 40 interferers with
+SB-SPS and ESB-SPS (subframe reading) on the same seeds. OUT gets the sweep's TOML and folder,
+``platform_switches.csv`` (case, mode, switch, interferers, metric, n, mean enhanced - standard, CI, sign, and the
+shift against the default's or the profile's difference) and ``platform_switches.png`` (the difference per case,
+add-one beside drop-one). The quick variant (``--quick``) runs 2 seeds x 3 s on four cases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+import v2x_figlib as lib
+
+from rampmerge.errors import ConfigError, RampmergeError
+from rampmerge.figures import fail, pyplot, save_png
+from rampmerge.v2x.profiles import SWITCH_NAMES
+
+logger = logging.getLogger("fig_platform")
+
+FULL = {"seeds": 3, "duration_s": 15.0, "interferers": [20, 40], "cases": "all"}
+QUICK = {"seeds": 2, "duration_s": 3.0, "interferers": [40], "cases": "quick"}
+SCHEMES = ("standard", "enhanced")
+
+
+def cases(which: str) -> dict[str, list[str]]:
+    """Case label -> the switches it applies (labels: 'default', 'add:<switch>', 'profile', 'drop:<switch>')."""
+    out: dict[str, list[str]] = {"default": []}
+    names = SWITCH_NAMES if which == "all" else SWITCH_NAMES[:1]
+    out.update({f"add:{n}": [n] for n in names})
+    out["profile"] = list(SWITCH_NAMES)
+    out.update({f"drop:{n}": [s for s in SWITCH_NAMES if s != n] for n in names})
+    return out
+
+
+def spec(p: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "description": "the authors' platform, switch by switch: ESB-SPS - SB-SPS",
+        "runner": "v2x-merge",
+        "seeds": {"count": p["seeds"], "start": 0},
+        "timeout_s": 1800.0,
+        "base": {"duration_s": p["duration_s"], "warmup_s": 2.0},
+        "grid": {"interferers": p["interferers"], "v2x.mac.scheme": list(SCHEMES)},
+        "cases": [{"v2x.switches": sw} for sw in cases(p["cases"]).values()],
+    }
+
+
+def _case_of_runs(runs, labels: dict[str, list[str]]):
+    """The case label of each run, from its ``v2x.switches`` cell value (written as JSON text)."""
+    by_text = {json.dumps(sw): name for name, sw in labels.items()}
+    by_tuple = {tuple(sw): name for name, sw in labels.items()}
+
+    def one(value) -> str:
+        if isinstance(value, str):
+            try:
+                return by_tuple[tuple(json.loads(value))]
+            except (ValueError, KeyError):
+                return by_text.get(value, value)
+        return by_tuple.get(tuple(value), str(value))
+
+    return [one(v) for v in runs["v2x.switches"]]
+
+
+def reduce(folder: Path, out: Path, labels: dict[str, list[str]]) -> None:
+    runs = lib.read_runs(folder)
+    runs["case"] = _case_of_runs(runs, labels)
+    table = lib.paired(runs, ["case", "interferers"], readings=("enhanced",))
+    table["mode"] = [c.split(":")[0] for c in table["case"]]
+    table["switch"] = [c.split(":")[1] if ":" in c else "" for c in table["case"]]
+    # shift of the difference: an added switch against the default, a dropped one against the whole profile
+    ref = {(r["case"], r["interferers"], r["metric"]): r["mean"] for _, r in table.iterrows()}
+    shift = []
+    for _, r in table.iterrows():
+        base = {"add": "default", "drop": "profile"}.get(r["mode"])
+        shift.append(r["mean"] - ref[(base, r["interferers"], r["metric"])] if base else float("nan"))
+    table["shift_vs_reference"] = shift
+    order = {name: i for i, name in enumerate(labels)}
+    table = table.sort_values(["metric", "interferers", "case"], key=lambda s: s.map(order) if s.name == "case" else s)
+    lib.write_table(table, out / "platform_switches.csv")
+    _plot(table, out / "platform_switches.png", labels)
+
+
+def _plot(table, path: Path, labels: dict[str, list[str]]) -> None:
+    plt = pyplot()
+    metrics = list(lib.METRICS)
+    itfs = sorted(table["interferers"].unique())
+    fig, axes = plt.subplots(len(metrics), len(itfs), figsize=(6.5 * len(itfs), 0.28 * len(labels) * 2 + 1.5),
+                             squeeze=False)  # fmt: skip
+    names = list(labels)
+    for i, metric in enumerate(metrics):
+        for j, itf in enumerate(itfs):
+            ax = axes[i, j]
+            sub = table[(table["metric"] == metric) & (table["interferers"] == itf)].set_index("case")
+            ys = list(range(len(names)))
+            means = [sub["mean"].get(n, float("nan")) for n in names]
+            errs = [sub["ci95_half_width"].get(n, float("nan")) for n in names]
+            colors = ["k" if n in ("default", "profile") else "tab:blue" if n.startswith("add") else "tab:orange"
+                      for n in names]  # fmt: skip
+            ax.barh(ys, means, xerr=errs, color=colors, capsize=2)
+            ax.axvline(0.0, color="k", lw=0.8)
+            ax.set_yticks(ys, names, fontsize=7)
+            ax.invert_yaxis()
+            ax.set_title(f"{metric}, {itf} interferers: enhanced - standard", fontsize=9)
+    fig.tight_layout()
+    save_png(fig, path, metadata={"Software": None})
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--quick", action="store_true", help="2 seeds x 3 s on four cases")
+    ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: the sweep's default)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    p = QUICK if args.quick else FULL
+    try:
+        if args.out.exists() and not args.out.is_dir():
+            raise ConfigError("--out", str(args.out), "a folder")
+    except RampmergeError as exc:
+        return fail(str(exc))
+    args.out.mkdir(parents=True, exist_ok=True)
+    code, folder = lib.run_study("switches", spec(p), args.out, args.jobs, args.quiet)
+    if code not in (0, 1):
+        return code
+    reduce(folder, args.out, cases(p["cases"]))
+    print(f"wrote {args.out}/platform_switches.csv and .png")
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
