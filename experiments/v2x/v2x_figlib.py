@@ -57,8 +57,8 @@ def run_study(name: str, spec: Mapping[str, Any], out: Path, jobs: int | None, q
 
 def read_runs(folder: Path) -> pd.DataFrame:
     """The sweep's runs.csv with the scheme as ``scheme`` and list-valued keys as JSON text (hashable)."""
-    runs = pd.read_csv(folder / "runs.csv").rename(columns={"v2x.mac.scheme": "scheme"})
-    return runs
+    # a copy: the studies add label columns to a frame of many columns (pandas warns on a fragmented one)
+    return pd.read_csv(folder / "runs.csv").rename(columns={"v2x.mac.scheme": "scheme"}).copy()
 
 
 def paired(runs: pd.DataFrame, cell_keys: Sequence[str], readings: Sequence[str] = READINGS) -> pd.DataFrame:
