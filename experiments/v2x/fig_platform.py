@@ -8,7 +8,10 @@ One ``v2x-merge`` sweep (the scripted merge scenario of fig-aor) whose cases are
 SB-SPS and ESB-SPS (subframe reading) on the same seeds. OUT gets the sweep's TOML and folder,
 ``platform_switches.csv`` (case, mode, switch, interferers, metric, n, mean enhanced - standard, CI, sign, and the
 shift against the default's or the profile's difference) and ``platform_switches.png`` (the difference per case,
-add-one beside drop-one). The quick variant (``--quick``) runs 2 seeds x 3 s on four cases.
+add-one beside drop-one). A second sweep settles issue 15's smaller departures (:data:`CHOICES`: S-RSSI spacing,
+phantom reservations, listening before the first selection) for SB-SPS and both ESB-SPS readings at 0 / 20 / 40
+interferers: ``platform_choices.csv`` (ESB-SPS - SB-SPS per choice) and ``platform_choices_effect.csv`` (choice -
+3GPP default per scheme). The quick variant (``--quick``) runs 2 seeds x 3 s on four cases and 40 interferers.
 """
 
 from __future__ import annotations
@@ -28,9 +31,20 @@ from rampmerge.v2x.profiles import SWITCH_NAMES
 
 logger = logging.getLogger("fig_platform")
 
-FULL = {"seeds": 3, "duration_s": 15.0, "interferers": [20, 40], "cases": "all"}
-QUICK = {"seeds": 2, "duration_s": 3.0, "interferers": [40], "cases": "quick"}
+FULL = {"seeds": 3, "duration_s": 15.0, "interferers": [20, 40], "cases": "all", "choice_interferers": [0, 20, 40]}
+QUICK = {"seeds": 2, "duration_s": 3.0, "interferers": [40], "cases": "quick", "choice_interferers": [40]}
 SCHEMES = ("standard", "enhanced")
+
+CHOICES: dict[str, dict[str, Any]] = {
+    "3gpp": {"v2x.mac.rssi_spacing": "rri"},
+    "rssi-spacing-100ms": {"v2x.mac.rssi_spacing": "100ms"},
+    "departed-dropped": {"v2x.mac.departed_reservations": "dropped"},
+    "listen-1000ms": {"v2x.mac.listen_before_first_ms": 1000},
+}
+"""Issue 15 part 3, the smaller departures to settle (each against the 3GPP-exact default, stated explicitly as the
+first case): step 8's S-RSSI spacing as the paper's text writes it (100 subframes, not the RRI); an oracle that
+forgets the reservations of vehicles that left at P (the phantom reservations, measured); a vehicle that listens
+1 s before its first selection (instead of selecting with no sensing history)."""
 
 
 def cases(which: str) -> dict[str, list[str]]:
@@ -53,6 +67,38 @@ def spec(p: dict[str, Any]) -> dict[str, Any]:
         "grid": {"interferers": p["interferers"], "v2x.mac.scheme": list(SCHEMES)},
         "cases": [{"v2x.switches": sw} for sw in cases(p["cases"]).values()],
     }
+
+
+def choices_spec(p: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "description": "issue 15 part 3: S-RSSI spacing, phantom reservations, listening before the first selection",
+        "runner": "v2x-merge",
+        "seeds": {"count": p["seeds"], "start": 0},
+        "timeout_s": 1800.0,
+        "base": {"duration_s": p["duration_s"], "warmup_s": 2.0},
+        "grid": {"interferers": p["choice_interferers"], "v2x.mac.scheme": list(lib.SCHEMES)},
+        "cases": list(CHOICES.values()),
+    }
+
+
+def _choice_of(row) -> str:
+    for name, keys in list(CHOICES.items())[1:]:
+        if all(row.get(k) == v for k, v in keys.items()):
+            return name
+    return "3gpp"
+
+
+def reduce_choices(folder: Path, out: Path) -> None:
+    """Two tables: the ESB-SPS - SB-SPS difference per choice, and each choice's effect on each scheme (choice -
+    3gpp, paired over seeds)."""
+    from rampmerge.sweep.paired import paired_differences
+
+    runs = lib.read_runs(folder)
+    runs["choice"] = [_choice_of(r) for _, r in runs.iterrows()]
+    lib.write_table(lib.paired(runs, ["choice", "interferers"]), out / "platform_choices.csv")
+    metrics = [m for m in (*lib.METRICS, *lib.MECHANISM) if m in runs.columns]
+    effect = paired_differences(runs, "choice", "3gpp", list(CHOICES)[1:], ["scheme", "interferers"], metrics)
+    lib.write_table(effect.rename(columns={"treatment": "choice"}), out / "platform_choices_effect.csv")
 
 
 def _case_of_runs(runs, labels: dict[str, list[str]]):
@@ -135,7 +181,12 @@ def main(argv: list[str] | None = None) -> int:
         return code
     reduce(folder, args.out, cases(p["cases"]))
     print(f"wrote {args.out}/platform_switches.csv and .png")
-    return code
+    code_c, folder_c = lib.run_study("choices", choices_spec(p), args.out, args.jobs, args.quiet)
+    if code_c not in (0, 1):
+        return code_c
+    reduce_choices(folder_c, args.out)
+    print(f"wrote {args.out}/platform_choices.csv and platform_choices_effect.csv")
+    return max(code, code_c)
 
 
 if __name__ == "__main__":
