@@ -83,6 +83,11 @@ SWITCHES: tuple[Switch, ...] = (
         (("v2x.mac.reselection_trigger", "counter-expiry"),),
     ),
     Switch(
+        "listen-first",
+        "a vehicle senses for a whole window (1 s) before its first selection (the authors' MAC: 2-3 s)",
+        (("v2x.mac.listen_before_first_ms", 1000),),
+    ),
+    Switch(
         "sinr-x4",
         "SINR multiplied by 4 (+6.02 dB) before decoding, PSSCH and PSCCH",
         (("v2x.reception.sinr_gain_db", 6.0206),),
