@@ -1,0 +1,100 @@
+"""The ESB-SPS study scripts (experiments/v2x/fig_platform.py, fig_esb_regimes.py): their sweeps cover what the
+issue asks for, and their reductions compute paired differences and signs as stated (hand-made runs tables)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments" / "v2x"))
+
+import fig_esb_regimes
+import fig_platform
+import v2x_figlib
+
+from rampmerge.sweep.spec import parse_sweep, plan_runs
+from rampmerge.v2x.profiles import SWITCH_NAMES
+
+
+def test_platform_cases_are_default_each_switch_profile_and_all_but_one():
+    cases = fig_platform.cases("all")
+    assert cases["default"] == [] and cases["profile"] == list(SWITCH_NAMES)
+    assert [c for c in cases if c.startswith("add:")] == [f"add:{n}" for n in SWITCH_NAMES]
+    for n in SWITCH_NAMES:
+        assert cases[f"add:{n}"] == [n]
+        assert set(cases[f"drop:{n}"]) == set(SWITCH_NAMES) - {n}
+    assert len(cases) == 2 + 2 * len(SWITCH_NAMES)
+
+
+@pytest.mark.parametrize("quick", [False, True])
+def test_every_study_sweep_plans_distinct_valid_runs(quick):
+    """Each generated sweep passes the sweep's own checks (unknown keys, bad values, duplicate cells refused)."""
+    p_reg = fig_esb_regimes.QUICK if quick else fig_esb_regimes.FULL
+    p_plat = fig_platform.QUICK if quick else fig_platform.FULL
+    specs = {**fig_esb_regimes.specs(p_reg), "switches": fig_platform.spec(p_plat),
+             "choices": fig_platform.choices_spec(p_plat)}  # fmt: skip
+    for name, data in specs.items():
+        plans = plan_runs(parse_sweep(data, name))
+        assert len({p.run_id for p in plans}) == len(plans), name
+    full = fig_esb_regimes.specs(fig_esb_regimes.FULL)
+    assert full["threshold"]["grid"]["v2x.mac.rsrp_threshold_dbm"] == [-110.0, -105.0, -100.0, -95.0, -90.0]
+    assert full["threshold"]["grid"]["interferers"] == [0, 20, 40, 60]
+    assert full["layout"]["grid"]["v2x.mac.subchannels"] == [2, 3, 4, 5]
+    assert full["layout"]["grid"]["v2x.mac.rri_ms"] == [20, 50, 100]
+
+
+def _runs(cells: list[dict], values: dict[tuple, list[float]]) -> pd.DataFrame:
+    """A runs table: for each cell and scheme, one row per seed with the given AOR values."""
+    rows = []
+    for cell in cells:
+        for scheme in v2x_figlib.SCHEMES:
+            for seed, v in enumerate(values[(json.dumps(cell, sort_keys=True), scheme)]):
+                rows.append({**cell, "v2x.mac.scheme": scheme, "seed": seed, "aor_80ms_100m": v,
+                             "peor_2m_100m": v / 2})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_paired_reduction_and_sign_by_hand(tmp_path):
+    cells = [{"interferers": 0}, {"interferers": 40}]
+    key = lambda c: json.dumps(c, sort_keys=True)  # noqa: E731
+    values = {
+        (key(cells[0]), "standard"): [0.10, 0.20, 0.30],
+        (key(cells[0]), "enhanced"): [0.08, 0.17, 0.28],  # -0.02, -0.03, -0.02: fresher
+        (key(cells[0]), "enhanced-resource"): [0.10, 0.20, 0.30],  # identical
+        (key(cells[1]), "standard"): [0.10, 0.10, 0.10],
+        (key(cells[1]), "enhanced"): [0.20, 0.25, 0.22],  # +0.10, +0.15, +0.12: staler
+        (key(cells[1]), "enhanced-resource"): [0.12, 0.08, 0.10],  # +0.02, -0.02, 0: spans 0
+    }
+    folder = tmp_path / "sweep"
+    folder.mkdir()
+    _runs(cells, values).to_csv(folder / "runs.csv", index=False)
+    table = v2x_figlib.paired(v2x_figlib.read_runs(folder), ["interferers"])
+    aor = table[table["metric"] == "aor_80ms_100m"].set_index(["reading", "interferers"])
+    assert aor.loc[("enhanced", 0), "mean"] == pytest.approx(-0.07 / 3)
+    assert aor.loc[("enhanced", 40), "mean"] == pytest.approx(0.37 / 3)
+    assert aor.loc[("enhanced-resource", 40), "mean"] == pytest.approx(0.0, abs=1e-12)
+    signs = {k: v2x_figlib.significant(r) for k, r in aor.iterrows()}
+    assert signs == {("enhanced", 0): "-", ("enhanced", 40): "+", ("enhanced-resource", 0): "0",
+                     ("enhanced-resource", 40): "0"}  # fmt: skip
+    v2x_figlib.write_table(table, tmp_path / "t.csv")
+    assert (tmp_path / "t.csv").read_text().splitlines()[0].endswith(",sign")
+
+
+def test_platform_case_labels_are_read_back_from_the_runs_table():
+    labels = fig_platform.cases("quick")
+    runs = pd.DataFrame({"v2x.switches": [json.dumps(sw) for sw in labels.values()]})
+    assert fig_platform._case_of_runs(runs, labels) == list(labels)
+
+
+def test_lines_cells_are_named_by_the_factor_they_change():
+    nan = float("nan")
+    assert fig_esb_regimes._line_name({"v2x.channel.environment_height_m": 1.0}) == "paper"
+    assert fig_esb_regimes._line_name({"v2x.channel.environment_height_m": 0.0}) == "h_E 0 m"
+    assert fig_esb_regimes._line_name({"scenario.interferer_box_m": "[-575.0, -175.0, -55.0, 5.0]"}) == "authors' box"
+    row = {"scenario.density_min_veh_per_km": 14.0, "scenario.density_max_veh_per_km": 17.5,
+           "scenario.interferer_box_m": nan}  # fmt: skip
+    assert fig_esb_regimes._line_name(row) == "density 14-17.5/km"
