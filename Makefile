@@ -12,7 +12,7 @@ TORCH_INDEX_URL ?=
 PIP_INDEX_FLAGS = $(if $(TORCH_INDEX_URL),--extra-index-url $(TORCH_INDEX_URL))
 CORE_VENV := .venv-core
 
-.PHONY: setup check-core demo test lint format nets bench fig-aor fig-peor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table experiments demo-sweep train train-lateral train-smoke evaluate evaluate-lateral evaluate-v2x evaluate-shield evaluate-cacc-tp clean
+.PHONY: setup check-core demo test lint format nets bench fig-aor fig-peor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x experiments demo-sweep train train-lateral train-smoke evaluate evaluate-lateral evaluate-v2x evaluate-shield evaluate-cacc-tp clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -99,9 +99,12 @@ EVAL_TABLE_SEEDS ?= 1000
 eval-table: $(STAMP)  ## every merge controller (CACC-TP, sumo-lc, full and lateral policy, alone and shielded) on the same seeds from 7 000 000, ground truth -> results/eval-table/ (QUICK=1: 5 seeds)
 	$(BIN)/python experiments/rl/eval_table.py --quiet --out results/eval-table$(if $(QUICK),-quick) $(if $(QUICK),--quick,--seeds $(EVAL_TABLE_SEEDS))
 
+eval-table-v2x: $(STAMP)  ## the evaluation table under ground truth and V2X beliefs (ESB-SPS and SB-SPS, 20 interferers, net off), 300 seeds from 7 000 000 -> results/eval-table-v2x/ (QUICK=1: 2 seeds)
+	$(BIN)/python experiments/rl/eval_table.py --quiet --beliefs truth,v2x-enhanced,v2x-standard --out results/eval-table-v2x$(if $(QUICK),-quick) --seeds $(if $(QUICK),2,300)
+
 # Every paper experiment. The full fig-training trains 3 seeds (~1.5 h); QUICK=1 runs everything reduced with the
 # shipped policy in a few minutes (CI runs it).
-experiments: demo-sweep fig-aor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table  ## every paper experiment
+experiments: demo-sweep fig-aor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x  ## every paper experiment
 
 demo-sweep: $(STAMP)  ## density x seeds sweep of the episode runner -> results/demo_sweep[_quick]/
 	$(BIN)/rampmerge sweep experiments/demo_sweep$(if $(QUICK),_quick).toml --out results/demo_sweep$(if $(QUICK),_quick) $(SWEEP_FLAGS)

@@ -16,6 +16,12 @@ vehicle has finished, or 300 s: ``rampmerge.sim.evaluate``). The table (``eval_t
 
 Full: seeds 7 000 000 .. 7 000 999 (``--seeds 1000``); quick (``--quick``): 5 seeds. Tune on seeds from
 2 000 000, report on 7 000 000 (issue 11).
+
+Under V2X (issue 14, ``--beliefs truth,v2x-enhanced,v2x-standard``): every controller also drives on what C-V2X
+Mode 4 delivered (ESB-SPS subframe reading or SB-SPS, 20 interferers, ``sim.safety_net = false``, the default, so
+that ground truth never caps a command), into ``OUT/<beliefs>/<controller>/``; the table gains a ``beliefs`` column
+and, per controller, the paired difference of the success share and the objective per vehicle against the same
+controller under ground truth on the same seeds (what stale beliefs cost it). ``make eval-table-v2x``: 300 seeds.
 """
 
 from __future__ import annotations
@@ -46,6 +52,29 @@ VARIANTS = (
     ("rl-lateral+shield", "rl", LATERAL_POLICY, "predictive"),
 )
 BASELINE = "cacc-tp"
+#: belief conditions: name -> (beliefs.mode, v2x.mac.scheme, beliefs.interferers); "truth" is the reference
+BELIEFS = {
+    "truth": ("perfect", None, 0),
+    "v2x-enhanced": ("v2x", "enhanced", 20),
+    "v2x-standard": ("v2x", "standard", 20),
+}
+TRUTH = "truth"
+
+
+def belief_config(name: str):
+    """The default experiment under one belief condition (:data:`BELIEFS`)."""
+    import dataclasses
+
+    from rampmerge.config import ExperimentConfig
+
+    mode, scheme, interferers = BELIEFS[name]
+    config = ExperimentConfig()
+    beliefs = dataclasses.replace(config.beliefs, mode=mode, interferers=interferers)
+    config = dataclasses.replace(config, beliefs=beliefs)
+    if scheme is not None:
+        v2x = dataclasses.replace(config.v2x, mac=dataclasses.replace(config.v2x.mac, scheme=scheme))
+        config = dataclasses.replace(config, v2x=v2x)
+    return config
 
 
 WALL_NAME = "wall_s.txt"
@@ -66,6 +95,7 @@ def accumulated_wall_s(folder: Path, this_run_s: float, skipped: int, total: int
 def per_seed(rows: list[dict]) -> pd.DataFrame:
     df = pd.DataFrame(rows).set_index("seed").sort_index()
     df["objective_per_vehicle"] = df["objective_total"] / df["merging_vehicles"].where(df["merging_vehicles"] > 0)
+    df["success_share"] = df["success"] / df["merging_vehicles"].where(df["merging_vehicles"] > 0)
     return df
 
 
@@ -80,8 +110,16 @@ def paired(a: pd.Series, b: pd.Series) -> tuple[float, float, int]:
     return float(stats["mean"]), float(stats["ci95_half_width"]), int(d.size)
 
 
-def table_row(name: str, agg: dict[str, float], seeds: pd.DataFrame, base: pd.DataFrame | None, wall_s: float) -> dict:
-    row = {"controller": name, **{k: agg[k] for k in agg}}
+def table_row(
+    name: str,
+    agg: dict[str, float],
+    seeds: pd.DataFrame,
+    base: pd.DataFrame | None,
+    wall_s: float,
+    beliefs: str = TRUTH,
+    truth: pd.DataFrame | None = None,
+) -> dict:
+    row = {"controller": name, "beliefs": beliefs, **{k: agg[k] for k in agg}}
     peaks = seeds["max_abs_lateral_accel_mps2"].astype(float).dropna()
     jerks = seeds["max_abs_lateral_jerk_mps3"].astype(float).dropna()
     row["lateral_accel_peak_p95_mps2"] = float(np.percentile(peaks, 95)) if len(peaks) else math.nan
@@ -92,6 +130,13 @@ def table_row(name: str, agg: dict[str, float], seeds: pd.DataFrame, base: pd.Da
         else:
             mean, half, n = paired(seeds[column], base[column])
         row[f"{key}_diff_vs_cacc_tp"], row[f"{key}_diff_ci_half"], row["paired_seeds"] = mean, half, n
+    # what stale beliefs cost this controller: against itself under ground truth, paired over the seeds
+    for key in ("success_share", "objective_per_vehicle"):
+        if truth is None or beliefs == TRUTH:
+            mean, half, n = math.nan, math.nan, 0
+        else:
+            mean, half, n = paired(seeds[key], truth[key])
+        row[f"{key}_diff_vs_truth"], row[f"{key}_diff_vs_truth_ci_half"], row["paired_seeds_vs_truth"] = mean, half, n
     row["wall_s"] = wall_s
     return row
 
@@ -104,15 +149,17 @@ def markdown(table: pd.DataFrame) -> str:
         return f"{value:.{digits}f} +- {half:.{digits}f}" if not math.isnan(value) else "-"
 
     lines = [
-        "| controller | vehicles | success | collision | road edge | timeout | objective / vehicle | "
+        "| controller | beliefs | vehicles | success | collision | road edge | timeout | objective / vehicle | "
         "shares a^2 / jerk / yaw | vs CACC-TP / vehicle | total / episode | vs CACC-TP / episode | "
         "peak lat. accel (max, p95) | peak lat. jerk (max, p95) | \\|y\\| at O (mean, p95) | "
-        "\\|Phi\\| at O p95 | heading jump after O (mean, p95) | shield vehicles / steps | wall |",
-        "|" + "---|" * 18,
+        "\\|Phi\\| at O p95 | heading jump after O (mean, p95) | shield vehicles / steps | "
+        "success vs truth | objective / vehicle vs truth | wall |",
+        "|" + "---|" * 21,
     ]
     for _, r in table.iterrows():
         lines.append(
-            f"| {r['controller']} | {int(r['merging_vehicles'])} | {rate(r, 'success')} | {rate(r, 'collision')} | "
+            f"| {r['controller']} | {r['beliefs']} | {int(r['merging_vehicles'])} | {rate(r, 'success')} | "
+            f"{rate(r, 'collision')} | "
             f"{rate(r, 'road_edge')} | {rate(r, 'timeout')} | "
             f"{pm(r['objective_per_vehicle'], r['objective_per_vehicle_ci_half'])} | "
             f"{r['objective_accel_sq_per_vehicle']:.1f} / {r['objective_abs_jerk_per_vehicle']:.1f} / "
@@ -124,7 +171,10 @@ def markdown(table: pd.DataFrame) -> str:
             f"{r['max_abs_lateral_jerk_mps3']:.1f}, {r['lateral_jerk_peak_p95_mps3']:.1f} m/s^3 | "
             f"{r['offset_at_o_mean_m']:.3f}, {r['offset_at_o_p95_m']:.3f} m | {r['heading_at_o_p95_deg']:.2f} deg | "
             f"{r['heading_jump_at_o_mean_deg']:.2f}, {r['heading_jump_at_o_p95_deg']:.2f} deg | "
-            f"{int(r['shielded_vehicles'])} / {int(r['shielded_steps'])} | {r['wall_s']:.0f} s |"
+            f"{int(r['shielded_vehicles'])} / {int(r['shielded_steps'])} | "
+            f"{pm(r['success_share_diff_vs_truth'], r['success_share_diff_vs_truth_ci_half'], 4)} | "
+            f"{pm(r['objective_per_vehicle_diff_vs_truth'], r['objective_per_vehicle_diff_vs_truth_ci_half'])} | "
+            f"{r['wall_s']:.0f} s |"
         )
     return "\n".join(lines) + "\n"
 
@@ -137,6 +187,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--first-seed", type=int, default=FIRST_SEED, help=f"first seed (default {FIRST_SEED})")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--only", help="comma-separated controllers to run (default: all; the table holds those run)")
+    parser.add_argument(
+        "--beliefs", default=TRUTH, help=f"comma-separated belief conditions (default {TRUTH}): {', '.join(BELIEFS)}"
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     n = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick else FULL_SEEDS)
@@ -151,46 +204,59 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [name for name in only if name not in names]
     if unknown:
         return fail(f"--only: {','.join(unknown)} is invalid; allowed: {', '.join(names)}")
+    conditions = args.beliefs.split(",")
+    if any(c not in BELIEFS for c in conditions) or len(set(conditions)) < len(conditions):
+        return fail(f"--beliefs: {args.beliefs} is invalid; allowed: distinct names of {', '.join(BELIEFS)}")
     try:
-        return run(args, n, only)
+        return run(args, n, only, conditions)
     except RampmergeError as exc:
         return fail(str(exc))
 
 
-def run(args, n: int, only: list[str]) -> int:
-    from rampmerge.config import ExperimentConfig
+def run(args, n: int, only: list[str], conditions: list[str]) -> int:
     from rampmerge.sim.evaluate import aggregate, evaluation_config, write_evaluation
     from rampmerge.sweep.evaluate import run_evaluation
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     seeds = list(range(args.first_seed, args.first_seed + n))
-    results: dict[str, tuple[dict, pd.DataFrame, float]] = {}
+    results: dict[tuple[str, str], tuple[dict, pd.DataFrame, float]] = {}
     failed = 0
-    for name, controller, policy, shield in VARIANTS:
-        if name not in only:
-            continue
-        config = evaluation_config(ExperimentConfig(), controller, policy, None, shield)
-        start = time.perf_counter()
-        done = run_evaluation(config, seeds, out / name, jobs=args.jobs, show_progress=not args.quiet)
-        wall_s = accumulated_wall_s(out / name, time.perf_counter() - start, done.n_skipped, done.n_seeds)
-        if done.interrupted:
-            print(f"interrupted in {name}; rerun to resume ({out})", file=sys.stderr)
-            return 130
-        failed += len(done.failures)
-        rows = list(done.rows)
-        agg = aggregate(rows)
-        meta = {"controller": controller, "policy": policy, "shield": shield, "first_seed": args.first_seed}
-        write_evaluation(out / name, rows, agg, meta)
-        results[name] = (agg, per_seed(rows), wall_s)
-        print(f"{name}: success {agg['success_rate']:.4f}, collisions {agg['collision_rate']:.4f} ({wall_s:.0f} s)")
-    base = results.get(BASELINE, (None, None, 0.0))[1]
-    table = pd.DataFrame([table_row(name, *results[name][:2][::1], base, results[name][2]) for name in results])
+    for beliefs in conditions:
+        # ground truth keeps the folders it always had (OUT/<controller>), a V2X condition gets its own level
+        where = out if beliefs == TRUTH else out / beliefs
+        for name, controller, policy, shield in VARIANTS:
+            if name not in only:
+                continue
+            config = evaluation_config(belief_config(beliefs), controller, policy, None, shield)
+            start = time.perf_counter()
+            done = run_evaluation(config, seeds, where / name, jobs=args.jobs, show_progress=not args.quiet)
+            wall_s = accumulated_wall_s(where / name, time.perf_counter() - start, done.n_skipped, done.n_seeds)
+            if done.interrupted:
+                print(f"interrupted in {beliefs}/{name}; rerun to resume ({out})", file=sys.stderr)
+                return 130
+            failed += len(done.failures)
+            rows = list(done.rows)
+            agg = aggregate(rows)
+            meta = {"controller": controller, "policy": policy, "shield": shield, "first_seed": args.first_seed,
+                    "beliefs": beliefs}  # fmt: skip
+            write_evaluation(where / name, rows, agg, meta)
+            results[(beliefs, name)] = (agg, per_seed(rows), wall_s)
+            print(f"{beliefs} {name}: success {agg['success_rate']:.4f}, collisions {agg['collision_rate']:.4f} "
+                  f"({wall_s:.0f} s)")  # fmt: skip
+    rows = []
+    for (beliefs, name), (agg, seeds_df, wall_s) in results.items():
+        base = results.get((beliefs, BASELINE), (None, None, 0.0))[1]
+        truth = results.get((TRUTH, name), (None, None, 0.0))[1]
+        rows.append(table_row(name, agg, seeds_df, base, wall_s, beliefs, truth))
+    table = pd.DataFrame(rows)
     from rampmerge.sim.outputs import write_csv
 
     write_csv(out / "eval_table.csv", table)
+    what = ", ".join(c if c == TRUTH else f"{c} ({BELIEFS[c][2]} interferers)" for c in conditions)
     (out / "eval_table.md").write_text(
-        f"Seeds {args.first_seed} .. {args.first_seed + n - 1} ({n}), ground truth.\n\n" + markdown(table)
+        f"Seeds {args.first_seed} .. {args.first_seed + n - 1} ({n}); beliefs: {what}; safety net off.\n\n"
+        + markdown(table)
     )
     print(f"wrote {out}/eval_table.csv, eval_table.md")
     return 1 if failed else 0
