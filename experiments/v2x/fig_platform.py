@@ -63,7 +63,8 @@ def spec(p: dict[str, Any]) -> dict[str, Any]:
         "runner": "v2x-merge",
         "seeds": {"count": p["seeds"], "start": 0},
         "timeout_s": 1800.0,
-        "base": {"duration_s": p["duration_s"], "warmup_s": 2.0},
+        # no warmup_s here: the run's default (2 s) or, with authors-traffic, the authors' 5 s standing start
+        "base": {"duration_s": p["duration_s"]},
         "grid": {"interferers": p["interferers"], "v2x.mac.scheme": list(SCHEMES)},
         "cases": [{"v2x.switches": sw} for sw in cases(p["cases"]).values()],
     }
