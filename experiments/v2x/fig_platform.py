@@ -11,7 +11,10 @@ shift against the default's or the profile's difference) and ``platform_switches
 add-one beside drop-one). A second sweep settles issue 15's smaller departures (:data:`CHOICES`: S-RSSI spacing,
 phantom reservations, listening before the first selection) for SB-SPS and both ESB-SPS readings at 0 / 20 / 40
 interferers: ``platform_choices.csv`` (ESB-SPS - SB-SPS per choice) and ``platform_choices_effect.csv`` (choice -
-3GPP default per scheme). The quick variant (``--quick``) runs 2 seeds x 3 s on four cases and 40 interferers.
+3GPP default per scheme). A third sweep tests a reading of the paper's comparison (:func:`released_spec`): SB-SPS
+with the authors' released selection against SB-SPS with the 3GPP selection, the rest of the profile in both, 5
+seeds x 35 s: ``platform_released_selection.csv`` (released - 3GPP). The quick variant (``--quick``) runs 2 seeds x
+3 s on four cases and 40 interferers.
 """
 
 from __future__ import annotations
@@ -27,12 +30,14 @@ import v2x_figlib as lib
 
 from rampmerge.errors import ConfigError, RampmergeError
 from rampmerge.figures import fail, pyplot, save_png
-from rampmerge.v2x.profiles import SWITCH_NAMES
+from rampmerge.v2x.profiles import SWITCH_NAMES, SWITCHES
 
 logger = logging.getLogger("fig_platform")
 
-FULL = {"seeds": 3, "duration_s": 15.0, "interferers": [20, 40], "cases": "all", "choice_interferers": [0, 20, 40]}
-QUICK = {"seeds": 2, "duration_s": 3.0, "interferers": [40], "cases": "quick", "choice_interferers": [40]}
+FULL = {"seeds": 3, "duration_s": 15.0, "interferers": [20, 40], "cases": "all", "choice_interferers": [0, 20, 40],
+        "released_seeds": 5, "released_duration_s": 35.0}  # fmt: skip
+QUICK = {"seeds": 2, "duration_s": 3.0, "interferers": [40], "cases": "quick", "choice_interferers": [40],
+         "released_seeds": 2, "released_duration_s": 3.0}  # fmt: skip
 SCHEMES = ("standard", "enhanced")
 
 CHOICES: dict[str, dict[str, Any]] = {
@@ -68,6 +73,39 @@ def spec(p: dict[str, Any]) -> dict[str, Any]:
         "grid": {"interferers": p["interferers"], "v2x.mac.scheme": list(SCHEMES)},
         "cases": [{"v2x.switches": sw} for sw in cases(p["cases"]).values()],
     }
+
+
+def mac_selection_switches() -> list[str]:
+    """The switches of the authors' selection itself (every key under ``v2x.mac``)."""
+    return [sw.name for sw in SWITCHES if all(k.startswith("v2x.mac.") for k, _ in sw.values)]
+
+
+def released_spec(p: dict[str, Any]) -> dict[str, Any]:
+    """SB-SPS with the authors' released selection against SB-SPS with the 3GPP selection, everything else of the
+    profile (reception, channel, scenario, metrics) in both. The released tree has one selection function and no
+    scheme switch (docs/v2x.md): if its selection was the paper's "ESB-SPS" and the stock module its "SB-SPS", the
+    paper's comparison is this one."""
+    others = [n for n in SWITCH_NAMES if n not in mac_selection_switches()]
+    return {
+        "description": "the authors' released selection vs the 3GPP selection, the rest of the profile in both",
+        "runner": "v2x-merge",
+        "seeds": {"count": p["released_seeds"], "start": 0},
+        "timeout_s": 1800.0,
+        "base": {"duration_s": p["released_duration_s"], "v2x": {"mac": {"scheme": "standard"}}},
+        "grid": {"interferers": p["choice_interferers"]},
+        "cases": [{"v2x.switches": list(SWITCH_NAMES)}, {"v2x.switches": others}],
+    }
+
+
+def reduce_released(folder: Path, out: Path) -> None:
+    from rampmerge.sweep.paired import paired_differences
+
+    runs = lib.read_runs(folder)
+    every = len(SWITCH_NAMES)
+    runs["selection"] = ["released" if len(json.loads(v)) == every else "3gpp" for v in runs["v2x.switches"]]
+    metrics = [m for m in (*lib.METRICS, *lib.MECHANISM) if m in runs.columns]
+    table = paired_differences(runs, "selection", "3gpp", ["released"], ["interferers"], metrics)
+    lib.write_table(table.rename(columns={"treatment": "selection"}), out / "platform_released_selection.csv")
 
 
 def choices_spec(p: dict[str, Any]) -> dict[str, Any]:
@@ -187,7 +225,12 @@ def main(argv: list[str] | None = None) -> int:
         return code_c
     reduce_choices(folder_c, args.out)
     print(f"wrote {args.out}/platform_choices.csv and platform_choices_effect.csv")
-    return max(code, code_c)
+    code_r, folder_r = lib.run_study("released", released_spec(p), args.out, args.jobs, args.quiet)
+    if code_r not in (0, 1):
+        return code_r
+    reduce_released(folder_r, args.out)
+    print(f"wrote {args.out}/platform_released_selection.csv")
+    return max(code, code_c, code_r)
 
 
 if __name__ == "__main__":

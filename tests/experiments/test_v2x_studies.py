@@ -36,7 +36,7 @@ def test_every_study_sweep_plans_distinct_valid_runs(quick):
     p_reg = fig_esb_regimes.QUICK if quick else fig_esb_regimes.FULL
     p_plat = fig_platform.QUICK if quick else fig_platform.FULL
     specs = {**fig_esb_regimes.specs(p_reg), "switches": fig_platform.spec(p_plat),
-             "choices": fig_platform.choices_spec(p_plat)}  # fmt: skip
+             "choices": fig_platform.choices_spec(p_plat), "released": fig_platform.released_spec(p_plat)}  # fmt: skip
     for name, data in specs.items():
         plans = plan_runs(parse_sweep(data, name))
         assert len({p.run_id for p in plans}) == len(plans), name
@@ -98,3 +98,12 @@ def test_lines_cells_are_named_by_the_factor_they_change():
     row = {"scenario.density_min_veh_per_km": 14.0, "scenario.density_max_veh_per_km": 17.5,
            "scenario.interferer_box_m": nan}  # fmt: skip
     assert fig_esb_regimes._line_name(row) == "density 14-17.5/km"
+
+
+def test_released_selection_study_differs_only_in_the_selection_switches():
+    spec = fig_platform.released_spec(fig_platform.FULL)
+    released, stock = (set(c["v2x.switches"]) for c in spec["cases"])
+    assert released == set(SWITCH_NAMES)
+    assert released - stock == set(fig_platform.mac_selection_switches())
+    assert {"no-step-5", "last-period-sensing", "counter-expiry"} <= released - stock
+    assert "sinr-x4" in stock and "truth-neighbours" in stock
