@@ -3,7 +3,8 @@
     python experiments/v2x/fig_esb_regimes.py --out results/fig-esb-regimes [--quick] [--jobs N]
 
 Three sweeps of the ``v2x-merge`` runner (the scripted merge scenario of fig-aor, 3GPP-exact sidelink), every cell
-with SB-SPS and both ESB-SPS readings on the same seeds (common random numbers):
+with SB-SPS and both ESB-SPS readings on the same seeds (common random numbers), 3 seeds x 10 s after the 2 s
+warm-up:
 
 * ``threshold``: RSRP threshold (-110 .. -90 dBm) x interferers (0 .. 60);
 * ``layout``: subchannels (2 .. 5) x RRI (20, 50, 100 ms) for two subchannel layouts, 12 + 2 RBs (today's default,
@@ -46,7 +47,7 @@ AUTHORS_BOX_M = [-575.0, -175.0, -55.0, 5.0]
 
 FULL = {
     "seeds": 3,
-    "duration_s": 15.0,
+    "duration_s": 10.0,
     "thresholds": [-110.0, -105.0, -100.0, -95.0, -90.0],
     "interferers": [0, 20, 40, 60],
     "subchannels": [2, 3, 4, 5],
