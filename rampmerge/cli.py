@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, NoReturn
 
 from rampmerge import __version__
 from rampmerge.atomic import writable_folder
+from rampmerge.control.merge_config import SHIELDS
 from rampmerge.errors import ConfigError, RampmergeError
 from rampmerge.v2x.config import SCHEMES
 
@@ -292,7 +293,15 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         f"m/s^2, max |lateral jerk| {agg['max_abs_lateral_jerk_mps3']:.1f} m/s^3"
     )
     if config.merge.shield != "none":
-        print(f"  shield ({config.merge.shield}) intervened for {int(agg['shielded_vehicles'])} of {n} vehicles")
+        print(
+            f"  shield ({config.merge.shield}) intervened for {int(agg['shielded_vehicles'])} of {n} vehicles, "
+            f"{int(agg['shielded_steps'])} steps"
+            + (
+                f" ({int(agg['backup_unsafe_steps'])} with the backup unsafe too)"
+                if config.merge.shield == "backup"
+                else ""
+            )
+        )
     print(f"wrote {out}/evaluation.csv, evaluation_episodes.csv")
     return 0
 
@@ -406,7 +415,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--first-seed", help="first seed (default 1000000; training seeds are >= 2**40)")
     ev.add_argument("--beliefs", help="override beliefs.mode: the belief provider (perfect, v2x, ...)")
     ev.add_argument("--scheme", choices=SCHEMES, help="override v2x.mac.scheme (with --beliefs v2x)")
-    ev.add_argument("--shield", choices=("none", "predictive"), help="override merge.shield (rl only)")
+    ev.add_argument("--shield", choices=SHIELDS, help="override merge.shield (rl only)")
     ev.add_argument("--jobs", type=int, help="worker processes (default 1; Ray: the cluster's CPUs)")
     ev.add_argument("--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks")
     ev.add_argument("--address", help="Ray cluster address HOST:PORT (default: a local Ray instance)")

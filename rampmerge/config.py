@@ -544,6 +544,13 @@ class ExperimentConfig:
             self.merge.wheelbase_m,
             f"<= vehicle.length_m ({self.vehicle.length_m})",
         )
+        # the backup shield brakes on the bicycle model, which SUMO does not bound: keep it within the vehicle's own
+        require(
+            self.merge.shield_backup_decel_mps2 <= self.vehicle.emergency_decel_mps2,
+            "merge.shield_backup_decel_mps2",
+            self.merge.shield_backup_decel_mps2,
+            f"<= vehicle.emergency_decel_mps2 ({self.vehicle.emergency_decel_mps2})",
+        )
         if self.net_file is not None and not Path(self.net_file).is_file():
             raise ConfigError("net_file", self.net_file, "an existing .net.xml file")
 

@@ -200,19 +200,40 @@ class ObservationSpec:
 
 @dataclass(frozen=True)
 class Kinematics:
-    """Rear-axle x, y (m), speed (m/s) and heading (rad) of n vehicles, arrays of shape (n,)."""
+    """Rear-axle x, y (m), speed (m/s) and heading (rad) of n vehicles, arrays of shape (n,), and the age of
+    information of each entry."""
 
     x_m: FloatArray
     y_m: FloatArray
     speed_mps: FloatArray
     heading_rad: FloatArray
+    age_s: FloatArray | None = None
+    """How old each entry is (s; a belief's ``at_s - generated_s``, 0 for ground truth). Left out it is zeros: the
+    observation ignores it, the backup shield's AoI inflation (:mod:`rampmerge.control.shield`) reads it."""
+
+    def __post_init__(self) -> None:
+        if self.age_s is None:
+            object.__setattr__(self, "age_s", np.zeros_like(np.asarray(self.x_m, dtype=np.float64)))
 
     @classmethod
-    def of(cls, x_m: ArrayLike, y_m: ArrayLike, speed_mps: ArrayLike, heading_rad: ArrayLike = 0.0) -> Kinematics:
+    def of(
+        cls,
+        x_m: ArrayLike,
+        y_m: ArrayLike,
+        speed_mps: ArrayLike,
+        heading_rad: ArrayLike = 0.0,
+        age_s: ArrayLike = 0.0,
+    ) -> Kinematics:
         arrays = np.broadcast_arrays(
-            *(np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in (x_m, y_m, speed_mps, heading_rad))
+            *(np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in (x_m, y_m, speed_mps, heading_rad, age_s))
         )
         return cls(*(a.copy() for a in arrays))
+
+    def subset(self, mask: NDArray[np.bool_]) -> Kinematics:
+        """The entries where ``mask`` holds (ages included)."""
+        return Kinematics(
+            self.x_m[mask], self.y_m[mask], self.speed_mps[mask], self.heading_rad[mask], self.age_s[mask]
+        )
 
     def __len__(self) -> int:
         return int(self.x_m.shape[0])

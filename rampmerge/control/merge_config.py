@@ -13,7 +13,8 @@ from rampmerge.config_io import require
 
 MergeController = Literal["sumo-lc", "cacc-tp", "rl"]
 OnViolation = Literal["continue", "remove"]
-ShieldName = Literal["none", "predictive"]
+ShieldName = Literal["none", "predictive", "backup"]
+SHIELDS: tuple[str, ...] = ("none", "predictive", "backup")
 RoadEdgeCheckName = Literal["footprint", "corners"]
 SteeringLawName = Literal["tan", "linear"]
 
@@ -38,13 +39,25 @@ class MergeConfig:
     lateral_only: bool = False
     """RL controls only the steering; the longitudinal command is SUMO's CACC follow speed (as for CACC-TP)."""
     shield: ShieldName = "none"
-    """Safety shield on the RL policy's actions (not in the paper; :mod:`rampmerge.control.shield`): "none" or
+    """Safety shield on the RL policy's actions (not in the paper; :mod:`rampmerge.control.shield`): "none",
     "predictive" (an action predicted to collide within ``shield_horizon_s`` is replaced by CACC's
-    acceleration and lane-keeping steering)."""
+    acceleration and lane-keeping steering) or "backup" (an action after which the backup controller, hardest
+    braking with lane keeping, can no longer keep clear of the others and on the road for
+    ``shield_backup_horizon_s`` is replaced by the backup's step)."""
     shield_horizon_s: float = 1.0
     """Prediction horizon of the predictive shield (s)."""
     shield_heading_time_s: float = 0.5
-    """The shield's fallback steers the heading back to zero over this time (s)."""
+    """The shield's fallback (either shield's) steers the heading back to zero over this time (s)."""
+    shield_backup_horizon_s: float = 3.0
+    """Backup shield: the policy's step plus the backup's cover this long (s, 1 .. 10)."""
+    shield_backup_decel_mps2: float = 4.5
+    """Backup shield: the backup's braking (m/s^2, 0 < .. <= vehicle.emergency_decel_mps2): firmer than the
+    comfortable 3.0 the policy may command, half the emergency deceleration 9.0."""
+    shield_aoi_inflation: bool = False
+    """Backup shield: lengthen each other vehicle's predicted box, along its heading, by its age of information x
+    ``shield_speed_uncertainty_mps`` at each end."""
+    shield_speed_uncertainty_mps: float = 2.0
+    """Backup shield: the others' speed uncertainty for ``shield_aoi_inflation`` (m/s, >= 0)."""
     wheelbase_m: float = 4.5
     """Bicycle-model wheelbase L (m; paper: the vehicle length 4.5 m); must be <= vehicle.length_m."""
     steering_law: SteeringLawName = "tan"
@@ -87,6 +100,25 @@ class MergeConfig:
         require(self.collision_range_m > 0, "merge.collision_range_m", self.collision_range_m, "> 0")
         require(self.shield_horizon_s > 0, "merge.shield_horizon_s", self.shield_horizon_s, "> 0")
         require(self.shield_heading_time_s > 0, "merge.shield_heading_time_s", self.shield_heading_time_s, "> 0")
+        require(self.shield in SHIELDS, "merge.shield", self.shield, " | ".join(SHIELDS))
+        require(
+            1.0 <= self.shield_backup_horizon_s <= 10.0,
+            "merge.shield_backup_horizon_s",
+            self.shield_backup_horizon_s,
+            "1.0 .. 10.0",
+        )
+        require(
+            0 < self.shield_backup_decel_mps2 <= 12.0,
+            "merge.shield_backup_decel_mps2",
+            self.shield_backup_decel_mps2,
+            "0 < decel <= 12.0 (tyre friction)",
+        )
+        require(
+            self.shield_speed_uncertainty_mps >= 0,
+            "merge.shield_speed_uncertainty_mps",
+            self.shield_speed_uncertainty_mps,
+            ">= 0",
+        )
         require(self.controller != "rl" or self.policy != "", "merge.policy", self.policy, "a .npz path for rl")
         require(self.near_distance_m > 0, "merge.near_distance_m", self.near_distance_m, "> 0")
         require(

@@ -20,17 +20,52 @@ Rule, each RL step:
 
 Holding the steering for the whole horizon over-predicts the lateral motion, so the shield is conservative:
 it may intervene when the policy would have straightened in time.
+
+The **backup shield** (``merge.shield = "backup"``, :func:`backup_verdict`) asks a different question: after the
+policy's step, can the backup controller (hardest braking ``decel_mps2`` with the lane-keeping steering of
+:func:`hold_lane_steer_rad`) still keep the ego off every other vehicle and on the road for ``horizon_s``? An
+action after which even the backup fails is unsafe, and the backup's own first step is applied instead. Rear-end
+cases are caught because braking from the policy's step must stop the ego behind a slower leader within the
+horizon; road edges because the backup trajectory's footprint is tested against the off-road area (the
+controller's :class:`~rampmerge.control.collision.RoadArea`, built from the config's geometry, not from SUMO).
+Two rules keep the check cheap and honest:
+
+* Only vehicles that can reach the ego within the horizon are predicted (:func:`reachable`: the other's
+  constant-velocity run over the horizon comes within the ego's reach, (v_ego + a_max dT) H + L plus the two
+  half-diagonals); the bound is exact for the prediction, so the filter never changes a verdict (a test compares
+  it with the unfiltered check).
+* A vehicle wholly behind the ego and overlapping it laterally (a follower in its lane) is not checked: under
+  constant velocity it would run into any braking ego, so every backup would be unsafe with a close follower,
+  and keeping its distance is the follower's task (the responsibility rule of Shalev-Shwartz et al. 2017, RSS).
+  Followers in another lane stay checked: cutting in front of them is the ego's doing. The ramp below the
+  acceleration lane counts as that lane (a ramp vehicle still on its curve is the ego's follower).
+
+With ``aoi_inflation`` each other vehicle's predicted box is lengthened, along its heading, by its age of
+information times ``speed_uncertainty_mps`` at each end: a speed error displaces a vehicle along its direction of
+travel, and a stale belief has had that long to drift (lateral inflation would make the neighbour in the next
+lane overlap the ego's lane at a few hundred ms of age, 1.75 m of lateral clearance).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from rampmerge.config_io import require
 from rampmerge.control import bicycle, collision
-from rampmerge.control.mdp import Kinematics
+from rampmerge.control.mdp import Kinematics, lane_index
+
+#: The range of ``merge.shield_backup_horizon_s`` (s): below 1 s a rear-end case is caught only once even the
+#: hardest braking cannot stop in time; beyond 10 s constant-velocity prediction means nothing.
+BACKUP_HORIZON_RANGE_S = (1.0, 10.0)
+#: The upper bound of ``merge.shield_backup_decel_mps2`` (m/s^2): tyre friction caps braking near 12 m/s^2 (as for
+#: ``vehicle.decel_mps2``); the experiment config also caps it by ``vehicle.emergency_decel_mps2``.
+MAX_BACKUP_DECEL_MPS2 = 12.0
 
 
 @dataclass(frozen=True)
@@ -86,9 +121,254 @@ def predicted_conflict(
     return False
 
 
-def hold_lane_steer_rad(ego: bicycle.BicycleState, bike: bicycle.BicycleConfig, cfg: ShieldConfig) -> float:
+def hold_lane_steer_rad(
+    ego: bicycle.BicycleState, bike: bicycle.BicycleConfig, cfg: ShieldConfig | BackupConfig
+) -> float:
     """The steering whose yaw rate v tan(d) / L cancels the heading Phi in ``cfg.heading_time_s`` (clipped)."""
     v = max(float(ego.speed_mps[0]), 0.1)
     phi = float(ego.heading_rad[0])
     limit = np.radians(bike.max_steer_deg)
     return float(np.clip(np.arctan(-phi * bike.wheelbase_m / (v * cfg.heading_time_s)), -limit, limit))
+
+
+# -- the backup shield ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BackupConfig:
+    """The backup shield's prediction (``merge.shield = "backup"``; the module docstring)."""
+
+    horizon_s: float = 3.0
+    """The policy's step plus the backup's steps cover this long (s)."""
+    decel_mps2: float = 4.5
+    """The backup's braking (m/s^2, > 0): firmer than the comfortable 3.0 the policy may command, half the
+    emergency deceleration (9.0) the vehicles' CACC may use."""
+    heading_time_s: float = 0.5
+    """The backup steers the heading back to zero over this time (s; ``merge.shield_heading_time_s``)."""
+    aoi_inflation: bool = False
+    """Lengthen each other vehicle's predicted box by its age of information x ``speed_uncertainty_mps`` at
+    each end."""
+    speed_uncertainty_mps: float = 2.0
+    """The others' speed uncertainty for ``aoi_inflation`` (m/s)."""
+    road_edge_check: collision.RoadEdgeCheck = "footprint"
+    """The road-edge test on the predicted bodies (``merge.road_edge_check``, the loop's Hard-C test)."""
+
+    def __post_init__(self) -> None:
+        lo, hi = BACKUP_HORIZON_RANGE_S
+        require(lo <= self.horizon_s <= hi, "merge.shield_backup_horizon_s", self.horizon_s, f"{lo} .. {hi}")
+        require(
+            0 < self.decel_mps2 <= MAX_BACKUP_DECEL_MPS2,
+            "merge.shield_backup_decel_mps2",
+            self.decel_mps2,
+            f"0 < decel <= {MAX_BACKUP_DECEL_MPS2}",
+        )
+        require(self.heading_time_s > 0, "merge.shield_heading_time_s", self.heading_time_s, "> 0")
+        require(
+            self.speed_uncertainty_mps >= 0,
+            "merge.shield_speed_uncertainty_mps",
+            self.speed_uncertainty_mps,
+            ">= 0",
+        )
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Predicted rear-axle poses of the ego at steps 1..T (arrays of shape (T,))."""
+
+    x_m: NDArray[np.float64]
+    y_m: NDArray[np.float64]
+    heading_rad: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class BackupVerdict:
+    """What :func:`backup_verdict` found for one action."""
+
+    action_safe: bool
+    """The backup can still recover after the policy's step: apply the action."""
+    backup_safe: bool
+    """The backup from now on keeps clear (only tested when the action is unsafe; True otherwise)."""
+    checked: int
+    """How many other vehicles were predicted (those that can reach the ego, followers in its lane left out)."""
+
+
+def backup_bicycle(bike: bicycle.BicycleConfig, cfg: BackupConfig) -> bicycle.BicycleConfig:
+    """The bicycle model the backup brakes on: the policy's, with a_min widened to -``decel_mps2`` (braking
+    beyond the policy's comfortable limit is what a backup is for)."""
+    return dataclasses.replace(bike, min_accel_mps2=min(bike.min_accel_mps2, -cfg.decel_mps2))
+
+
+def backup_action(ego: bicycle.BicycleState, bike: bicycle.BicycleConfig, cfg: BackupConfig) -> tuple[float, float]:
+    """The backup's command now: (-decel, lane-keeping steer)."""
+    return -cfg.decel_mps2, hold_lane_steer_rad(ego, bike, cfg)
+
+
+def horizon_steps(bike: bicycle.BicycleConfig, cfg: BackupConfig) -> int:
+    return max(1, round(cfg.horizon_s / bike.step_s))
+
+
+def rollout(
+    ego: bicycle.BicycleState,
+    first: tuple[float, float] | None,
+    bike: bicycle.BicycleConfig,
+    cfg: BackupConfig,
+) -> Trajectory:
+    """The ego's poses over the horizon: ``first`` (the policy's (a, delta), clipped to ``bike``'s limits) for one
+    step, then the backup on :func:`backup_bicycle`; ``first = None`` is the backup from now.
+
+    :func:`rampmerge.control.bicycle.step` and :func:`hold_lane_steer_rad` in plain floats (a test pins them
+    equal): thirty numpy calls on one-element arrays would cost more than the whole check."""
+    dt, wheelbase, tan_law = bike.step_s, bike.wheelbase_m, bike.steering_law == "tan"
+    max_steer = bike.max_steer_rad
+    rate = None if bike.max_steer_rate_deg_per_s is None else math.radians(bike.max_steer_rate_deg_per_s) * dt
+    brake = -cfg.decel_mps2  # within backup_bicycle's limits by construction
+    hold_time_s = cfg.heading_time_s
+    v_min, v_max = bike.min_speed_mps, bike.max_speed_mps
+    x, y, v = float(ego.x_m[0]), float(ego.y_m[0]), float(ego.speed_mps[0])
+    phi, steer = float(ego.heading_rad[0]), float(ego.steer_rad[0])
+    n = horizon_steps(bike, cfg)
+    xs, ys, phis = np.empty(n), np.empty(n), np.empty(n)
+    for k in range(n):
+        if k == 0 and first is not None:
+            accel, command = min(max(first[0], bike.min_accel_mps2), bike.max_accel_mps2), first[1]
+        else:
+            accel = brake
+            command = min(max(math.atan(-phi * wheelbase / (max(v, 0.1) * hold_time_s)), -max_steer), max_steer)
+        if rate is not None:
+            command = steer + min(max(command - steer, -rate), rate)
+        steer = min(max(command, -max_steer), max_steer)
+        yaw = v * (math.tan(steer) if tan_law else steer) / wheelbase
+        x += v * math.cos(phi) * dt
+        y += v * math.sin(phi) * dt
+        phi += yaw * dt
+        v = min(max(v + accel * dt, v_min), v_max)
+        xs[k], ys[k], phis[k] = x, y, phi
+    return Trajectory(xs, ys, phis)
+
+
+def _inflation_m(others: Kinematics, cfg: BackupConfig) -> NDArray[np.float64]:
+    """How far each other vehicle's box is lengthened at each end (m)."""
+    if not cfg.aoi_inflation:
+        return np.zeros(len(others))
+    age = np.nan_to_num(np.asarray(others.age_s, dtype=np.float64), nan=0.0, posinf=0.0)
+    return np.maximum(age, 0.0) * cfg.speed_uncertainty_mps
+
+
+def reachable(
+    ego: bicycle.BicycleState, others: Kinematics, bike: bicycle.BicycleConfig, cfg: BackupConfig
+) -> NDArray[np.bool_]:
+    """The others that can touch the ego's predicted body within the horizon H (shape (n,)).
+
+    The ego's body centre stays within R = (v_ego + a_max dT) H + L of where it is now (its speed never exceeds
+    the first step's, and the centre swings by at most L about the rear axle); the other's centre runs along the
+    segment from its centre now to v_other H ahead (constant velocity). Two boxes touch only with their centres
+    within the sum of their half-diagonals (the other's grown by its inflation), so an other whose segment stays
+    farther than R plus that sum from the ego's centre now can never be reached: the bound is exact for the
+    prediction (it never changes a verdict), and it leaves out vehicles ahead that drive away."""
+    cx, cy = bicycle.body_centre_from_rear_axle(ego.x_m[0], ego.y_m[0], ego.heading_rad[0], bike.wheelbase_m)
+    ox, oy = bicycle.body_centre_from_rear_axle(others.x_m, others.y_m, others.heading_rad, bike.wheelbase_m)
+    horizon_s = horizon_steps(bike, cfg) * bike.step_s
+    v_ego = float(ego.speed_mps[0]) + max(bike.max_accel_mps2, 0.0) * bike.step_s
+    radius = v_ego * horizon_s + bike.wheelbase_m + math.hypot(bike.length_m, bike.width_m) + _inflation_m(others, cfg)
+    px, py = ox - cx, oy - cy  # from the ego's centre now to the other's
+    dx = others.speed_mps * np.cos(others.heading_rad) * horizon_s  # the other's run over the horizon
+    dy = others.speed_mps * np.sin(others.heading_rad) * horizon_s
+    run_sq = dx * dx + dy * dy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(run_sq > 0, np.clip(-(px * dx + py * dy) / run_sq, 0.0, 1.0), 0.0)
+    return np.hypot(px + s * dx, py + s * dy) <= radius
+
+
+def follower_in_lane(
+    ego: bicycle.BicycleState, others: Kinematics, bike: bicycle.BicycleConfig, lane_width_m: float
+) -> NDArray[np.bool_]:
+    """Others wholly behind the ego (body centre at least one length behind in x) in its lane: on the same lane
+    (:func:`rampmerge.control.mdp.lane_index`, where the ramp below the acceleration lane counts as that lane, the
+    lane it feeds) or overlapping it laterally (body centres less than a width apart in y). Their distance is
+    theirs to keep."""
+    cx, cy = bicycle.body_centre_from_rear_axle(ego.x_m[0], ego.y_m[0], ego.heading_rad[0], bike.wheelbase_m)
+    ox, oy = bicycle.body_centre_from_rear_axle(others.x_m, others.y_m, others.heading_rad, bike.wheelbase_m)
+    same_lane = lane_index(oy, lane_width_m) == lane_index(np.asarray(cy), lane_width_m)
+    return (cx - ox >= bike.length_m) & (same_lane | (np.abs(oy - cy) < bike.width_m))
+
+
+def trajectory_collides(path: Trajectory, others: Kinematics, bike: bicycle.BicycleConfig, cfg: BackupConfig) -> bool:
+    """Whether the ego's body on ``path`` overlaps another's (constant velocity, boxes inflated by AoI when set)
+    at any step. All steps and vehicles at once; SAT only for the pairs whose centres are close enough to touch."""
+    if len(others) == 0:
+        return False
+    t = np.arange(1, path.x_m.shape[0] + 1)[:, None] * bike.step_s  # (T, 1)
+    cos, sin = np.cos(others.heading_rad), np.sin(others.heading_rad)
+    px, py = others.x_m + others.speed_mps * cos * t, others.y_m + others.speed_mps * sin * t  # (T, n)
+    half = 0.5 * bike.wheelbase_m
+    qx, qy = px + half * cos, py + half * sin
+    ex, ey = bicycle.body_centre_from_rear_axle(path.x_m, path.y_m, path.heading_rad, bike.wheelbase_m)
+    grow = _inflation_m(others, cfg)
+    length = bike.length_m + 2.0 * grow  # (n,)
+    reach = 0.5 * (math.hypot(bike.length_m, bike.width_m) + np.hypot(length, bike.width_m))
+    close = np.hypot(qx - ex[:, None], qy - ey[:, None]) < reach
+    if not close.any():
+        return False
+    ti, oj = np.nonzero(close)
+    ego_boxes = collision.box_corners(ex[ti], ey[ti], path.heading_rad[ti], bike.length_m, bike.width_m)
+    boxes = collision.box_corners(qx[ti, oj], qy[ti, oj], others.heading_rad[oj], length[oj], bike.width_m)
+    return bool(collision.polygons_overlap(ego_boxes, boxes).any())
+
+
+def trajectory_off_road(
+    path: Trajectory, road: collision.RoadArea, bike: bicycle.BicycleConfig, cfg: BackupConfig
+) -> bool:
+    """Whether the ego's body on ``path`` leaves the road at any step (the loop's Hard-C road-edge test). For
+    ``footprint`` only the bodies whose bounding box reaches into an off-road box get the SAT test (a body lies
+    inside its bounding box, so the others cannot overlap)."""
+    cx, cy = bicycle.body_centre_from_rear_axle(path.x_m, path.y_m, path.heading_rad, bike.wheelbase_m)
+    if cfg.road_edge_check == "footprint":
+        c, s = np.abs(np.cos(path.heading_rad)), np.abs(np.sin(path.heading_rad))
+        hl, hw = 0.5 * bike.length_m, 0.5 * bike.width_m
+        ex, ey = hl * c + hw * s, hl * s + hw * c  # half extents of the body's bounding box
+        lo = np.stack([cx - ex, cy - ey], axis=-1)[:, None, :]  # (T, 1, 2)
+        hi = np.stack([cx + ex, cy + ey], axis=-1)[:, None, :]
+        off_lo, off_hi = _offroad_extents(road)  # (k, 2)
+        touch = np.all((lo < off_hi) & (hi > off_lo), axis=-1).any(axis=1)
+        if not touch.any():
+            return False
+        cx, cy, phi = cx[touch], cy[touch], path.heading_rad[touch]
+    else:
+        phi = path.heading_rad
+    corners = collision.box_corners(cx, cy, phi, bike.length_m, bike.width_m)
+    return bool(collision.road_edge_violation(corners, road, cfg.road_edge_check).any())
+
+
+@functools.lru_cache(maxsize=8)
+def _offroad_extents(road: collision.RoadArea) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    off = road.offroad_boxes()
+    return off.min(axis=1), off.max(axis=1)
+
+
+def trajectory_safe(
+    path: Trajectory, others: Kinematics, road: collision.RoadArea, bike: bicycle.BicycleConfig, cfg: BackupConfig
+) -> bool:
+    return not trajectory_off_road(path, road, bike, cfg) and not trajectory_collides(path, others, bike, cfg)
+
+
+def backup_verdict(
+    ego: bicycle.BicycleState,
+    accel_mps2: float,
+    steer_rad: float,
+    others: Kinematics,
+    road: collision.RoadArea,
+    bike: bicycle.BicycleConfig,
+    cfg: BackupConfig,
+) -> BackupVerdict:
+    """Whether the policy's (a, delta) for one step, then the backup, stays clear of the other vehicles (those
+    :func:`reachable`, followers in the ego's lane left out) and on ``road`` for ``cfg.horizon_s``; if not,
+    whether the backup from now does. ``bike`` is the policy's bicycle model; ``others`` rear-axle kinematics
+    from the controller's beliefs."""
+    if len(others):
+        keep = reachable(ego, others, bike, cfg) & ~follower_in_lane(ego, others, bike, road.geometry.lane_width_m)
+    else:
+        keep = None
+    near = others if keep is None else others.subset(keep)
+    if trajectory_safe(rollout(ego, (accel_mps2, steer_rad), bike, cfg), near, road, bike, cfg):
+        return BackupVerdict(True, True, len(near))
+    return BackupVerdict(False, trajectory_safe(rollout(ego, None, bike, cfg), near, road, bike, cfg), len(near))

@@ -90,6 +90,9 @@ class MergeVehicle:
     """First Hard-C violation ("collision" or "road_edge"), "" while none."""
     shielded_steps: int = 0
     """Steps in which the safety shield replaced the policy's action."""
+    backup_unsafe_steps: int = 0
+    """Backup shield: replaced steps in which even the backup from now was predicted to fail (applied anyway: it
+    is the best action the shield knows)."""
 
     @property
     def x_m(self) -> float:
@@ -119,6 +122,14 @@ class MergeTakeover:
         self.two_point = setup.two_point
         self.shield = shield.ShieldConfig(
             horizon_s=self.merge.shield_horizon_s, heading_time_s=self.merge.shield_heading_time_s
+        )
+        self.backup = shield.BackupConfig(
+            horizon_s=self.merge.shield_backup_horizon_s,
+            decel_mps2=self.merge.shield_backup_decel_mps2,
+            heading_time_s=self.merge.shield_heading_time_s,
+            aoi_inflation=self.merge.shield_aoi_inflation,
+            speed_uncertainty_mps=self.merge.shield_speed_uncertainty_mps,
+            road_edge_check=self.merge.road_edge_check,
         )
         self.road = setup.road
         self.length_m = setup.bicycle.length_m
@@ -220,7 +231,9 @@ class MergeTakeover:
         y = np.array([b.y_m for b in rows])
         phi = np.array([b.heading_rad for b in rows])
         xr, yr = bicycle.rear_axle_from_front_bumper(x, y, phi, self.length_m, self.merge.wheelbase_m)
-        return mdp.Kinematics.of(xr, yr, np.array([b.speed_mps for b in rows]), phi)
+        # age of information (ground truth: at_s = generated_s; an unknown sampling instant counts as fresh)
+        age = np.nan_to_num(believed.at_s - np.array([b.generated_s for b in rows]), nan=0.0)
+        return mdp.Kinematics.of(xr, yr, np.array([b.speed_mps for b in rows]), phi, np.maximum(age, 0.0))
 
     def observe(
         self, mv: MergeVehicle, believed: BeliefSet
@@ -267,8 +280,9 @@ class MergeTakeover:
             )
             accel = cacc_accel
             steer_cmd = float(steer[0])
-        else:
-            shielded = self.merge.shield == "predictive"
+        model = self.rl_bicycle if mv.mode == "rl" else self.bicycle
+        if mv.mode != "cacc-tp":
+            shielded = self.merge.shield != "none"
             others = self.others_of(mv, believed) if action is None or shielded else None
             if action is None:
                 obs, _, _ = self.observation_among(mv, others)
@@ -278,14 +292,22 @@ class MergeTakeover:
             accel, steer_cmd = action
             if self.lateral_only:
                 accel = cacc_accel
-            if shielded and shield.predicted_conflict(st, accel, steer_cmd, others, self.rl_bicycle, self.shield):
+            if self.merge.shield == "predictive" and shield.predicted_conflict(
+                st, accel, steer_cmd, others, self.rl_bicycle, self.shield
+            ):
                 fallback_accel = accel if cacc_accel is None else cacc_accel
                 accel, steer_cmd = fallback_accel, shield.hold_lane_steer_rad(st, self.rl_bicycle, self.shield)
                 mv.shielded_steps += 1
-        model = self.rl_bicycle if mv.mode == "rl" else self.bicycle
+            elif self.merge.shield == "backup":
+                verdict = shield.backup_verdict(st, accel, steer_cmd, others, self.road, self.rl_bicycle, self.backup)
+                if not verdict.action_safe:
+                    accel, steer_cmd = shield.backup_action(st, self.rl_bicycle, self.backup)
+                    model = shield.backup_bicycle(self.rl_bicycle, self.backup)
+                    mv.shielded_steps += 1
+                    mv.backup_unsafe_steps += not verdict.backup_safe
         mv.prev_heading_rad = float(st.heading_rad[0])
         new = bicycle.step(st, accel, steer_cmd, model)
-        mv.last_accel_mps2 = float(np.clip(accel, self.bicycle.min_accel_mps2, self.bicycle.max_accel_mps2))
+        mv.last_accel_mps2 = float(np.clip(accel, model.min_accel_mps2, model.max_accel_mps2))
         mv.state = new
         mv.accels.append(mv.last_accel_mps2)
         mv.steers.append(float(new.steer_rad[0]))

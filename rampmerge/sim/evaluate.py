@@ -160,6 +160,7 @@ def evaluate_seed(config: ExperimentConfig, seed: int) -> dict[str, object]:
         "max_abs_lateral_jerk_mps3": result.max_abs_lateral_jerk_mps3,
         "shielded_vehicles": sum(n > 0 for n in result.merge_shielded_steps.values()),
         "shielded_steps": sum(result.merge_shielded_steps.values()),
+        "backup_unsafe_steps": sum(result.merge_backup_unsafe_steps.values()),
         "episode_s": round((ep.k + 1) * config.sim.step_length_s, 6),
         "o_abs_offset_m": _joined([v[0] for v in o]),
         "o_abs_heading_deg": _joined([v[1] for v in o]),
@@ -248,6 +249,7 @@ def aggregate(rows: list[dict[str, object]]) -> dict[str, float]:
     out["sumo_collisions"] = float(sum(r["sumo_collisions"] for r in rows))
     out["shielded_vehicles"] = float(sum(r["shielded_vehicles"] for r in rows))
     out["shielded_steps"] = float(sum(r.get("shielded_steps", 0) for r in rows))
+    out["backup_unsafe_steps"] = float(sum(r.get("backup_unsafe_steps", 0) for r in rows))
     with_vehicles = [r for r in rows if r["merging_vehicles"]]
     per_vehicle = np.array([r["objective_total"] / r["merging_vehicles"] for r in with_vehicles])
     out["objective_per_vehicle"] = float(per_vehicle.mean()) if per_vehicle.size else float("nan")

@@ -92,6 +92,8 @@ class EpisodeResult:
     """Largest |v^2 tan(delta) / L| over taken-over vehicle-steps (a comfort metric; nan for sumo-lc)."""
     merge_shielded_steps: dict[str, int] = field(default_factory=dict)
     """Per taken-over vehicle: steps in which the safety shield replaced the policy's action."""
+    merge_backup_unsafe_steps: dict[str, int] = field(default_factory=dict)
+    """Per taken-over vehicle: replaced steps in which even the backup shield's backup was predicted to fail."""
     max_abs_lateral_jerk_mps3: float = float("nan")
     """Largest |d/dt of that lateral acceleration| (finite difference over one step) of a taken-over vehicle."""
 
@@ -283,6 +285,7 @@ class Episode:
     def _record_merge_vehicle(self, mv: MergeVehicle) -> None:
         self.result.merge_outcomes[mv.vehicle_id] = self.takeover.outcomes[mv.vehicle_id]
         self.result.merge_shielded_steps[mv.vehicle_id] = mv.shielded_steps
+        self.result.merge_backup_unsafe_steps[mv.vehicle_id] = mv.backup_unsafe_steps
         if mv.lateral_accels:
             peak = max(abs(a) for a in mv.lateral_accels)
             prev = self.result.max_abs_lateral_accel_mps2

@@ -57,6 +57,7 @@ MERGE_COLUMNS = (
     "max_abs_lateral_jerk_mps3",
     "merge_shielded_vehicles",
     "merge_shielded_steps",
+    "merge_backup_unsafe_steps",
 )
 
 
@@ -74,6 +75,7 @@ def merge_metrics(config: ExperimentConfig, result: EpisodeResult) -> dict[str, 
         "max_abs_lateral_jerk_mps3": result.max_abs_lateral_jerk_mps3,
         "merge_shielded_vehicles": sum(n > 0 for n in result.merge_shielded_steps.values()),
         "merge_shielded_steps": sum(result.merge_shielded_steps.values()),
+        "merge_backup_unsafe_steps": sum(result.merge_backup_unsafe_steps.values()),
     }
 
 
