@@ -96,7 +96,7 @@ fig-training: $(STAMP)  ## reward and success per PPO iteration, 3 training seed
 	$(BIN)/python experiments/rl/fig_training.py --out results/fig-training$(if $(QUICK),-quick) $(if $(QUICK),--quick)
 
 EVAL_TABLE_SEEDS ?= 1000
-eval-table: $(STAMP)  ## every merge controller (CACC-TP, sumo-lc, full and lateral policy, alone and shielded) on the same seeds from 7 000 000, ground truth -> results/eval-table/ (QUICK=1: 5 seeds)
+eval-table: $(STAMP)  ## every merge controller (CACC-TP, sumo-lc, full and lateral policy, alone, behind the predictive and the backup shield) on the same seeds from 7 000 000, ground truth -> results/eval-table/ (QUICK=1: 5 seeds)
 	$(BIN)/python experiments/rl/eval_table.py --quiet --out results/eval-table$(if $(QUICK),-quick) $(if $(QUICK),--quick,--seeds $(EVAL_TABLE_SEEDS))
 
 eval-table-v2x: $(STAMP)  ## the evaluation table under ground truth and V2X beliefs (ESB-SPS and SB-SPS, 20 interferers, net off), 300 seeds from 7 000 000 -> results/eval-table-v2x/ (QUICK=1: 2 seeds)

@@ -1,7 +1,8 @@
 """The evaluation table: every merge controller on the same held-out seeds, ground truth (issue 11).
 
-CACC-TP, SUMO's own lane changing (sumo-lc), the full (a, delta) policy and the lateral policy, each alone and
-behind the predictive shield, on the same seeds (common random numbers: the same traffic for every controller).
+CACC-TP, SUMO's own lane changing (sumo-lc), the full (a, delta) policy and the lateral policy, each alone,
+behind the predictive shield and behind the backup-controller shield (issue 14), on the same seeds (common
+random numbers: the same traffic for every controller).
 Each controller is one ``rampmerge evaluate`` run on the shared sweep executor (crash isolation, resume,
 progress; ``OUT/<controller>/``), with the evaluation's episode rule (an episode lasts until every merging
 vehicle has finished, or 300 s: ``rampmerge.sim.evaluate``). The table (``eval_table.csv``, ``eval_table.md``):
@@ -50,6 +51,8 @@ VARIANTS = (
     ("rl-full+shield", "rl", FULL_POLICY, "predictive"),
     ("rl-lateral", "rl", LATERAL_POLICY, "none"),
     ("rl-lateral+shield", "rl", LATERAL_POLICY, "predictive"),
+    ("rl-full+backup", "rl", FULL_POLICY, "backup"),
+    ("rl-lateral+backup", "rl", LATERAL_POLICY, "backup"),
 )
 BASELINE = "cacc-tp"
 #: belief conditions: name -> (beliefs.mode, v2x.mac.scheme, beliefs.interferers); "truth" is the reference
