@@ -44,6 +44,8 @@ LAYOUTS: dict[str, dict[str, Any]] = {
 """Subchannel layouts of the layout map: today's (12 PSSCH + 2 SCI RBs, R1-160284 rate 0.5) and the authors'
 (10 RBs: 2 SCI + 8 PSSCH, AWGN BLER of MCS 20)."""
 AUTHORS_BOX_M = [-575.0, -175.0, -55.0, 5.0]
+PAPER_DENSITY = (28.0, 35.0)
+"""The scripted scenario's density range per road (veh/km), MergeScenarioConfig's default."""
 
 FULL = {
     "seeds": 3,
@@ -111,8 +113,14 @@ def specs(p: dict[str, Any]) -> dict[str, dict[str, Any]]:
             {"v2x.channel.environment_height_m": 1.0},
             {"scenario.interferer_box_m": AUTHORS_BOX_M},
             {"v2x.channel.environment_height_m": 0.0},
-            {"scenario.density_min_veh_per_km": 14.0, "scenario.density_max_veh_per_km": 17.5},
-            {"scenario.density_min_veh_per_km": 56.0, "scenario.density_max_veh_per_km": 70.0},
+            {
+                "scenario.density_min_veh_per_km": PAPER_DENSITY[0] / 2,
+                "scenario.density_max_veh_per_km": PAPER_DENSITY[1] / 2,
+            },
+            {
+                "scenario.density_min_veh_per_km": PAPER_DENSITY[0] * 2,
+                "scenario.density_max_veh_per_km": PAPER_DENSITY[1] * 2,
+            },
         ],
     )
     return {"threshold": threshold, "layout": layout, "lines": lines}
@@ -123,13 +131,14 @@ def _layout_name(row) -> str:
 
 
 def _line_name(row) -> str:
-    """Which factor a lines cell changes (the others at the paper's values)."""
+    """Which factor a lines cell changes (the others at the paper's values). The runs table fills every cell key
+    with the run's resolved value, so a factor is recognised by its departure from the paper's value."""
     box = row.get("scenario.interferer_box_m")
     if isinstance(box, str) and box:
         return "authors' box"
-    dmin = row.get("scenario.density_min_veh_per_km")
-    if dmin == dmin and dmin is not None:
-        return f"density {dmin:g}-{row['scenario.density_max_veh_per_km']:g}/km"
+    dmin, dmax = row.get("scenario.density_min_veh_per_km"), row.get("scenario.density_max_veh_per_km")
+    if dmin == dmin and dmin is not None and (float(dmin), float(dmax)) != PAPER_DENSITY:
+        return f"density {dmin:g}-{dmax:g}/km"
     if float(row.get("v2x.channel.environment_height_m", 1.0)) == 0.0:
         return "h_E 0 m"
     return "paper"

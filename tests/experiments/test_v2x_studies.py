@@ -91,13 +91,20 @@ def test_platform_case_labels_are_read_back_from_the_runs_table():
 
 
 def test_lines_cells_are_named_by_the_factor_they_change():
+    """The runs table holds every cell key's resolved value: the paper's density in cells that do not change it."""
+    from rampmerge.v2x.scenarios import MergeScenarioConfig
+
+    paper = MergeScenarioConfig()
+    assert (paper.density_min_veh_per_km, paper.density_max_veh_per_km) == fig_esb_regimes.PAPER_DENSITY
     nan = float("nan")
-    assert fig_esb_regimes._line_name({"v2x.channel.environment_height_m": 1.0}) == "paper"
-    assert fig_esb_regimes._line_name({"v2x.channel.environment_height_m": 0.0}) == "h_E 0 m"
-    assert fig_esb_regimes._line_name({"scenario.interferer_box_m": "[-575.0, -175.0, -55.0, 5.0]"}) == "authors' box"
-    row = {"scenario.density_min_veh_per_km": 14.0, "scenario.density_max_veh_per_km": 17.5,
-           "scenario.interferer_box_m": nan}  # fmt: skip
-    assert fig_esb_regimes._line_name(row) == "density 14-17.5/km"
+    common = {"scenario.density_min_veh_per_km": 28.0, "scenario.density_max_veh_per_km": 35.0,
+              "scenario.interferer_box_m": nan, "v2x.channel.environment_height_m": 1.0}  # fmt: skip
+    name = fig_esb_regimes._line_name
+    assert name(common) == "paper"
+    assert name({**common, "v2x.channel.environment_height_m": 0.0}) == "h_E 0 m"
+    assert name({**common, "scenario.interferer_box_m": "[-575.0, -175.0, -55.0, 5.0]"}) == "authors' box"
+    low = {**common, "scenario.density_min_veh_per_km": 14.0, "scenario.density_max_veh_per_km": 17.5}
+    assert name(low) == "density 14-17.5/km"
 
 
 def test_released_selection_study_differs_only_in_the_selection_switches():
