@@ -69,22 +69,9 @@ QUICK = {
 }
 
 
-def _base(p: dict[str, Any]) -> dict[str, Any]:
-    return {"duration_s": p["duration_s"], "warmup_s": 2.0}
-
-
 def _spec(description: str, p: dict[str, Any], grid: dict[str, list], cases: list | None = None) -> dict[str, Any]:
-    spec: dict[str, Any] = {
-        "description": description,
-        "runner": "v2x-merge",
-        "seeds": {"count": p["seeds"], "start": 0},
-        "timeout_s": 1800.0,
-        "base": _base(p),
-        "grid": {**grid, "v2x.mac.scheme": list(lib.SCHEMES)},
-    }
-    if cases:
-        spec["cases"] = cases
-    return spec
+    base = {"duration_s": p["duration_s"], "warmup_s": 2.0}
+    return lib.v2x_merge_sweep(description, p["seeds"], base, {**grid, "v2x.mac.scheme": list(lib.SCHEMES)}, cases)
 
 
 def specs(p: dict[str, Any]) -> dict[str, dict[str, Any]]:

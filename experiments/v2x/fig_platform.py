@@ -63,16 +63,14 @@ def cases(which: str) -> dict[str, list[str]]:
 
 
 def spec(p: dict[str, Any]) -> dict[str, Any]:
-    return {
-        "description": "the authors' platform, switch by switch: ESB-SPS - SB-SPS",
-        "runner": "v2x-merge",
-        "seeds": {"count": p["seeds"], "start": 0},
-        "timeout_s": 1800.0,
+    return lib.v2x_merge_sweep(
+        "the authors' platform, switch by switch: ESB-SPS - SB-SPS",
+        p["seeds"],
         # no warmup_s here: the run's default (2 s) or, with authors-traffic, the authors' 5 s standing start
-        "base": {"duration_s": p["duration_s"]},
-        "grid": {"interferers": p["interferers"], "v2x.mac.scheme": list(SCHEMES)},
-        "cases": [{"v2x.switches": sw} for sw in cases(p["cases"]).values()],
-    }
+        {"duration_s": p["duration_s"]},
+        {"interferers": p["interferers"], "v2x.mac.scheme": list(SCHEMES)},
+        [{"v2x.switches": sw} for sw in cases(p["cases"]).values()],
+    )
 
 
 def mac_selection_switches() -> list[str]:
@@ -86,15 +84,13 @@ def released_spec(p: dict[str, Any]) -> dict[str, Any]:
     scheme switch (docs/v2x.md): if its selection was the paper's "ESB-SPS" and the stock module its "SB-SPS", the
     paper's comparison is this one."""
     others = [n for n in SWITCH_NAMES if n not in mac_selection_switches()]
-    return {
-        "description": "the authors' released selection vs the 3GPP selection, the rest of the profile in both",
-        "runner": "v2x-merge",
-        "seeds": {"count": p["released_seeds"], "start": 0},
-        "timeout_s": 1800.0,
-        "base": {"duration_s": p["released_duration_s"], "v2x": {"mac": {"scheme": "standard"}}},
-        "grid": {"interferers": p["choice_interferers"]},
-        "cases": [{"v2x.switches": list(SWITCH_NAMES)}, {"v2x.switches": others}],
-    }
+    return lib.v2x_merge_sweep(
+        "the authors' released selection vs the 3GPP selection, the rest of the profile in both",
+        p["released_seeds"],
+        {"duration_s": p["released_duration_s"], "v2x": {"mac": {"scheme": "standard"}}},
+        {"interferers": p["choice_interferers"]},
+        [{"v2x.switches": list(SWITCH_NAMES)}, {"v2x.switches": others}],
+    )
 
 
 def reduce_released(folder: Path, out: Path) -> None:
@@ -109,15 +105,13 @@ def reduce_released(folder: Path, out: Path) -> None:
 
 
 def choices_spec(p: dict[str, Any]) -> dict[str, Any]:
-    return {
-        "description": "issue 15 part 3: S-RSSI spacing, phantom reservations, listening before the first selection",
-        "runner": "v2x-merge",
-        "seeds": {"count": p["seeds"], "start": 0},
-        "timeout_s": 1800.0,
-        "base": {"duration_s": p["duration_s"], "warmup_s": 2.0},
-        "grid": {"interferers": p["choice_interferers"], "v2x.mac.scheme": list(lib.SCHEMES)},
-        "cases": list(CHOICES.values()),
-    }
+    return lib.v2x_merge_sweep(
+        "issue 15 part 3: S-RSSI spacing, phantom reservations, listening before the first selection",
+        p["seeds"],
+        {"duration_s": p["duration_s"], "warmup_s": 2.0},
+        {"interferers": p["choice_interferers"], "v2x.mac.scheme": list(lib.SCHEMES)},
+        list(CHOICES.values()),
+    )
 
 
 def _choice_of(row) -> str:

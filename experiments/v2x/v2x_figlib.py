@@ -39,6 +39,24 @@ READINGS: tuple[str, ...] = ("enhanced", "enhanced-resource")
 SCHEMES: tuple[str, ...] = ("standard", *READINGS)
 
 
+def v2x_merge_sweep(
+    description: str, seeds: int, base: Mapping[str, Any], grid: Mapping[str, list], cases: list | None = None
+) -> dict[str, Any]:
+    """A ``v2x-merge`` sweep's TOML data: ``seeds`` seeds from 0 (every cell on the same ones), the base config,
+    the grid (dotted keys) and optional cases."""
+    spec: dict[str, Any] = {
+        "description": description,
+        "runner": "v2x-merge",
+        "seeds": {"count": seeds, "start": 0},
+        "timeout_s": 1800.0,
+        "base": dict(base),
+        "grid": dict(grid),
+    }
+    if cases:
+        spec["cases"] = cases
+    return spec
+
+
 def run_study(name: str, spec: Mapping[str, Any], out: Path, jobs: int | None, quiet: bool) -> tuple[int, Path]:
     """Write ``spec`` as ``OUT/NAME.toml`` and run it into ``OUT/NAME/`` (resumable: finished runs are skipped).
     Returns (exit code, the sweep folder)."""
