@@ -24,7 +24,10 @@ it may intervene when the policy would have straightened in time.
 The **backup shield** (``merge.shield = "backup"``, :func:`backup_verdict`) asks a different question: after the
 policy's step, can the backup controller (hardest braking ``decel_mps2`` with the lane-keeping steering of
 :func:`hold_lane_steer_rad`) still keep the ego off every other vehicle and on the road for ``horizon_s``? An
-action after which even the backup fails is unsafe, and the backup's own first step is applied instead. Rear-end
+action after which even the backup fails is unsafe, and the backup's own first step is applied instead, unless the
+backup from now would itself only run off the road (braking in the acceleration lane near its end is no fallback:
+the policy's action stays; measured: without this rule the lateral policy's vehicles braked to a stand at O,
+8.5 % timeouts and 2.2 % road edges on 50 seeds). Rear-end
 cases are caught because braking from the policy's step must stop the ego behind a slower leader within the
 horizon; road edges because the backup trajectory's footprint is tested against the off-road area (the
 controller's :class:`~rampmerge.control.collision.RoadArea`, built from the config's geometry, not from SUMO).
@@ -190,6 +193,16 @@ class BackupVerdict:
     """The backup from now on keeps clear (only tested when the action is unsafe; True otherwise)."""
     checked: int
     """How many other vehicles were predicted (those that can reach the ego, followers in its lane left out)."""
+    backup_leaves_road: bool = False
+    """The backup from now on would leave the road but hit no one (only tested when the action is unsafe): braking
+    in the lane is then no fallback at all (near O it runs the ego off the acceleration lane's end), so the
+    policy's action stays (:attr:`applies_backup`)."""
+
+    @property
+    def applies_backup(self) -> bool:
+        """Replace the policy's action by the backup's step: the action is unsafe and the backup is not a road-edge
+        dead end (where the backup would also collide, braking still lowers the impact speed)."""
+        return not self.action_safe and not self.backup_leaves_road
 
 
 def backup_bicycle(bike: bicycle.BicycleConfig, cfg: BackupConfig) -> bicycle.BicycleConfig:
@@ -371,4 +384,7 @@ def backup_verdict(
     near = others if keep is None else others.subset(keep)
     if trajectory_safe(rollout(ego, (accel_mps2, steer_rad), bike, cfg), near, road, bike, cfg):
         return BackupVerdict(True, True, len(near))
-    return BackupVerdict(False, trajectory_safe(rollout(ego, None, bike, cfg), near, road, bike, cfg), len(near))
+    backup = rollout(ego, None, bike, cfg)
+    off_road = trajectory_off_road(backup, road, bike, cfg)
+    collides = trajectory_collides(backup, near, bike, cfg)
+    return BackupVerdict(False, not (off_road or collides), len(near), off_road and not collides)

@@ -300,7 +300,7 @@ class MergeTakeover:
                 mv.shielded_steps += 1
             elif self.merge.shield == "backup":
                 verdict = shield.backup_verdict(st, accel, steer_cmd, others, self.road, self.rl_bicycle, self.backup)
-                if not verdict.action_safe:
+                if verdict.applies_backup:
                     accel, steer_cmd = shield.backup_action(st, self.rl_bicycle, self.backup)
                     model = shield.backup_bicycle(self.rl_bicycle, self.backup)
                     mv.shielded_steps += 1

@@ -61,6 +61,10 @@ def test_rear_end_caught_by_the_backup_but_not_by_the_1_s_look_ahead():
     assert not predicted_conflict(ego(), 1.0, 0.0, slow, BIKE, ShieldConfig(horizon_s=1.0))
     verdict = backup_verdict(ego(), 1.0, 0.0, slow, ROAD, BIKE, CFG)
     assert not verdict.action_safe and verdict.backup_safe and verdict.checked == 1
+    assert verdict.applies_backup
+    # 10 m behind the slow leader even braking now hits it: the backup still applies (it lowers the impact speed)
+    doomed = backup_verdict(ego(), 1.0, 0.0, leader(10.0), ROAD, BIKE, CFG)
+    assert not doomed.backup_safe and not doomed.backup_leaves_road and doomed.applies_backup
     # coasting (a = 0) closes 1.0 + 11.62 m > 12.5 m: still unsafe; braking at -3 leaves 14.7 m/s and closes
     # 1.0 + 0.1 (22 x 9.7 - 0.45 x 231) = 11.95 m: safe
     assert not backup_verdict(ego(), 0.0, 0.0, slow, ROAD, BIKE, CFG).action_safe
@@ -128,7 +132,11 @@ def test_the_lane_drop_is_an_edge_the_backup_cannot_brake_before():
     # acceleration lane 20 m before O at 20 m/s: braking at 4.5 m/s^2 needs 20^2 / 9 = 44 m, the body runs past the
     # lane drop whatever the policy does: unsafe, and the backup is unsafe too
     near_o = ego(x=-20.0, y=-3.75, v=20.0)
-    assert backup_verdict(near_o, 0.0, 0.0, NOBODY, ROAD, BIKE, CFG) == BackupVerdict(False, False, 0)
+    verdict = backup_verdict(near_o, 0.0, 0.0, NOBODY, ROAD, BIKE, CFG)
+    assert verdict == BackupVerdict(False, False, 0, backup_leaves_road=True)
+    # braking in the lane would only run it off the lane's end: no fallback, the policy's action stays (the
+    # lateral policy's vehicles otherwise braked to a stand at O)
+    assert not verdict.applies_backup
     # 60 m before O it stops in time
     assert backup_verdict(ego(x=-64.0, y=-3.75, v=20.0), 0.0, 0.0, NOBODY, ROAD, BIKE, CFG).action_safe
 
