@@ -83,6 +83,7 @@ class V2XBeliefs:
         self._keep_latest = keep_latest
         self._phase_rng = np.random.default_rng(child_seed(v2x_seed, V2X_PHASES))
         self._phase_ms: dict[str, int] = {}
+        self._last_road: dict[str, int] = {}
         ramp = frame.lanes[frame.ramp_lane_ids[0]]
         direction = np.subtract(ramp.end_xy, ramp.start_xy)
         self._ramp_dir = direction / np.linalg.norm(direction)
@@ -186,6 +187,16 @@ class V2XBeliefs:
         self._phase_ms[vid] = int(self._phase_rng.integers(self._cfg.control_period_ms))
         self._engine.add_vehicle(vid)
 
+    def _road_code(self, vid: str, label: str) -> int:
+        """The packet's ROAD code of a vehicle on ``label``. The paper's field has no value for a vehicle off every
+        lane (a takeover vehicle past a road edge drives on when ``merge.on_violation = "continue"``): it keeps
+        sending the road it was last on, as a map-matched position would."""
+        code = ROAD_CODE.get(label)
+        if code is None:
+            return self._last_road.get(vid, ROAD_CODE["MAIN"])
+        self._last_road[vid] = code
+        return code
+
     def _state_fn(self, prev: Mapping[str, VehicleState], cur: Mapping[str, VehicleState], t0_ms: int, t1_ms: int):
         ids = self._engine.active_ids
         road_ids = [v for v in ids if not str(v).startswith(INTERFERER_PREFIX)]
@@ -201,7 +212,7 @@ class V2XBeliefs:
         ax = np.array([[s.x_m, s.y_m, s.speed_mps, s.heading_rad] for s in a]).reshape(-1, 4)
         bx = np.array([[s.x_m, s.y_m, s.speed_mps, s.heading_rad] for s in b]).reshape(-1, 4)
         dh = np.arctan2(np.sin(bx[:, 3] - ax[:, 3]), np.cos(bx[:, 3] - ax[:, 3]))
-        road = np.array([ROAD_CODE[s.road] for s in b], dtype=np.int64)
+        road = np.array([self._road_code(v, s.road) for v, s in zip(road_ids, b, strict=True)], dtype=np.int64)
         span = max(t1_ms - t0_ms, 1)
         warm = self._warmup_ms
 
