@@ -154,7 +154,12 @@ def test_ctrl_c_stops_cleanly_and_rerun_resumes(tmp_path: Path):
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
     argv = [sys.executable, "-m", "rampmerge.cli", "sweep", str(sweep), "--out", str(out), "--jobs", "1", "--quiet"]
-    proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a shell that started the suite in the background hands SIGINT down ignored (POSIX: `cmd &` without job
+    # control); the sweep must see Ctrl-C as a terminal would deliver it
+    proc = subprocess.Popen(
+        argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
     deadline = time.monotonic() + 60
     while not list(out.glob("runs/*/summary.json")) and time.monotonic() < deadline:
         time.sleep(0.05)
