@@ -20,6 +20,7 @@ from rampmerge.errors import ConfigError
 from rampmerge.nets.geometry import RampGeometry
 from rampmerge.sumo_tools import SUMO_OUTPUT_FILES, parse_sumo_option
 from rampmerge.v2x.config import SCHEMES, SidelinkConfig
+from rampmerge.v2x.profiles import study_switches
 
 __all__ = ["ExperimentConfig", "MergeConfig", "config_from_dict", "load_config"]
 
@@ -507,8 +508,6 @@ class ExperimentConfig:
     ids, lanes, lengths, width and merge point; checked when a run resolves it, :mod:`rampmerge.nets.check`)."""
 
     def __post_init__(self) -> None:
-        from rampmerge.v2x.profiles import study_switches
-
         # the scenario and metric switches of the authors' platform belong to the scripted v2x-merge study
         require(
             not study_switches(self.v2x.switches),

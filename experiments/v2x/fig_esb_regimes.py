@@ -31,8 +31,6 @@ import v2x_figlib as lib
 from rampmerge.errors import ConfigError, RampmergeError
 from rampmerge.figures import fail, pyplot, save_png
 
-logger = logging.getLogger("fig_esb_regimes")
-
 LAYOUTS: dict[str, dict[str, Any]] = {
     "12+2": {"v2x.reception.rbs_per_subchannel": 14, "v2x.reception.sci_rbs": 2, "v2x.reception.bler_table": "auto"},
     "10 (mcs20)": {

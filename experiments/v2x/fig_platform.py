@@ -32,8 +32,6 @@ from rampmerge.errors import ConfigError, RampmergeError
 from rampmerge.figures import fail, pyplot, save_png
 from rampmerge.v2x.profiles import SWITCH_NAMES, SWITCHES
 
-logger = logging.getLogger("fig_platform")
-
 FULL = {"seeds": 3, "duration_s": 15.0, "interferers": [20, 40], "cases": "all", "choice_interferers": [0, 20, 40],
         "released_seeds": 5, "released_duration_s": 35.0}  # fmt: skip
 QUICK = {"seeds": 2, "duration_s": 3.0, "interferers": [40], "cases": "quick", "choice_interferers": [40],
@@ -94,14 +92,11 @@ def released_spec(p: dict[str, Any]) -> dict[str, Any]:
 
 
 def reduce_released(folder: Path, out: Path) -> None:
-    from rampmerge.sweep.paired import paired_differences
-
     runs = lib.read_runs(folder)
     every = len(SWITCH_NAMES)
     runs["selection"] = ["released" if len(json.loads(v)) == every else "3gpp" for v in runs["v2x.switches"]]
-    metrics = [m for m in (*lib.METRICS, *lib.MECHANISM) if m in runs.columns]
-    table = paired_differences(runs, "selection", "3gpp", ["released"], ["interferers"], metrics)
-    lib.write_table(table.rename(columns={"treatment": "selection"}), out / "platform_released_selection.csv")
+    table = lib.paired(runs, ["interferers"], ["released"], factor="selection", reference="3gpp", label="selection")
+    lib.write_table(table, out / "platform_released_selection.csv")
 
 
 def choices_spec(p: dict[str, Any]) -> dict[str, Any]:
@@ -124,30 +119,18 @@ def _choice_of(row) -> str:
 def reduce_choices(folder: Path, out: Path) -> None:
     """Two tables: the ESB-SPS - SB-SPS difference per choice, and each choice's effect on each scheme (choice -
     3gpp, paired over seeds)."""
-    from rampmerge.sweep.paired import paired_differences
-
     runs = lib.read_runs(folder)
     runs["choice"] = [_choice_of(r) for _, r in runs.iterrows()]
     lib.write_table(lib.paired(runs, ["choice", "interferers"]), out / "platform_choices.csv")
-    metrics = [m for m in (*lib.METRICS, *lib.MECHANISM) if m in runs.columns]
-    effect = paired_differences(runs, "choice", "3gpp", list(CHOICES)[1:], ["scheme", "interferers"], metrics)
-    lib.write_table(effect.rename(columns={"treatment": "choice"}), out / "platform_choices_effect.csv")
+    effect = lib.paired(runs, ["scheme", "interferers"], list(CHOICES)[1:], factor="choice", reference="3gpp",
+                        label="choice")  # fmt: skip
+    lib.write_table(effect, out / "platform_choices_effect.csv")
 
 
 def _case_of_runs(runs, labels: dict[str, list[str]]):
     """The case label of each run, from its ``v2x.switches`` cell value (written as JSON text)."""
-    by_text = {json.dumps(sw): name for name, sw in labels.items()}
-    by_tuple = {tuple(sw): name for name, sw in labels.items()}
-
-    def one(value) -> str:
-        if isinstance(value, str):
-            try:
-                return by_tuple[tuple(json.loads(value))]
-            except (ValueError, KeyError):
-                return by_text.get(value, value)
-        return by_tuple.get(tuple(value), str(value))
-
-    return [one(v) for v in runs["v2x.switches"]]
+    by_switches = {tuple(sw): name for name, sw in labels.items()}
+    return [by_switches.get(tuple(json.loads(v)), v) for v in runs["v2x.switches"]]
 
 
 def reduce(folder: Path, out: Path, labels: dict[str, list[str]]) -> None:

@@ -9,7 +9,6 @@ cell: every cell runs the same seeds, and runs with the same seed and interferer
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -79,12 +78,20 @@ def read_runs(folder: Path) -> pd.DataFrame:
     return pd.read_csv(folder / "runs.csv").rename(columns={"v2x.mac.scheme": "scheme"}).copy()
 
 
-def paired(runs: pd.DataFrame, cell_keys: Sequence[str], readings: Sequence[str] = READINGS) -> pd.DataFrame:
-    """Paired reading - standard per cell and metric (t-interval over seeds), in a stable row order."""
-    present = [r for r in readings if r in set(runs["scheme"])]
+def paired(
+    runs: pd.DataFrame,
+    cell_keys: Sequence[str],
+    readings: Sequence[str] = READINGS,
+    factor: str = "scheme",
+    reference: str = "standard",
+    label: str = "reading",
+) -> pd.DataFrame:
+    """Paired level - ``reference`` of ``factor`` per cell and metric (t-interval over seeds), the figures of merit
+    and the mechanism columns the runs carry, in a stable row order; the level column is named ``label``."""
+    present = [r for r in readings if r in set(runs[factor])]
     metrics = [m for m in (*METRICS, *MECHANISM) if m in runs.columns]
-    table = paired_differences(runs, "scheme", "standard", present, list(cell_keys), metrics)
-    return table.rename(columns={"treatment": "reading"})
+    table = paired_differences(runs, factor, reference, present, list(cell_keys), metrics)
+    return table.rename(columns={"treatment": label})
 
 
 def significant(row: Mapping[str, Any]) -> str:
@@ -100,8 +107,3 @@ def write_table(table: pd.DataFrame, path: Path) -> None:
     table = table.copy()
     table["sign"] = [significant(r) for _, r in table.iterrows()]
     write_text_atomic(path, table.to_csv(index=False, float_format="%.6f", lineterminator="\n"))
-
-
-def label(value: Any) -> str:
-    """A cell value as a short text (lists as JSON)."""
-    return json.dumps(value) if isinstance(value, (list, tuple)) else str(value)

@@ -91,8 +91,8 @@ class MergeVehicle:
     shielded_steps: int = 0
     """Steps in which the safety shield replaced the policy's action."""
     backup_unsafe_steps: int = 0
-    """Backup shield: replaced steps in which even the backup from now was predicted to fail (applied anyway: it
-    is the best action the shield knows)."""
+    """Backup shield: replaced steps in which even the backup from now was predicted to collide (applied anyway:
+    braking lowers the impact speed; where it would only leave the road the policy's action stays, uncounted)."""
 
     @property
     def x_m(self) -> float:

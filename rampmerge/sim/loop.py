@@ -93,7 +93,7 @@ class EpisodeResult:
     merge_shielded_steps: dict[str, int] = field(default_factory=dict)
     """Per taken-over vehicle: steps in which the safety shield replaced the policy's action."""
     merge_backup_unsafe_steps: dict[str, int] = field(default_factory=dict)
-    """Per taken-over vehicle: replaced steps in which even the backup shield's backup was predicted to fail."""
+    """Per taken-over vehicle: replaced steps in which even the backup shield's backup was predicted to collide."""
     max_abs_lateral_jerk_mps3: float = float("nan")
     """Largest |d/dt of that lateral acceleration| (finite difference over one step) of a taken-over vehicle."""
 

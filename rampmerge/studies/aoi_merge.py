@@ -31,6 +31,7 @@ from rampmerge.errors import ConfigError
 from rampmerge.seeding import aoi_merge_streams
 from rampmerge.v2x.config import SidelinkConfig
 from rampmerge.v2x.metrics import aoi_over_rate, latest_delivery_index, position_error_over_rate
+from rampmerge.v2x.profiles import expand_run
 from rampmerge.v2x.scenarios import MergeScenario, MergeScenarioConfig
 from rampmerge.v2x.sidelink import CAUSE_NAMES, ReceptionBatch, SidelinkEngine
 
@@ -134,11 +135,9 @@ def truth_refreshes(
     :data:`TRUTH_WINDOW_M` in x, are refreshed: link o * n + j, generated and delivered at t, at j's true position."""
     n = scn.n_scenario
     links, times, xs_out, ys_out = [], [], [], []
-    lead_in = scn.cfg.lead_in_m
     for tick in np.arange(start_ms, end_ms, 100):
         t_obs = tick + phase_ms
-        sigma = scn.sigma_m(t_obs)  # (n observers' instants, n vehicles)
-        on_air = (sigma >= -lead_in) & (sigma < scn.length_m[None, :])
+        on_air = scn.on_air(t_obs)  # (n observers' instants, n vehicles)
         ok = (t_obs < end_ms) & np.diagonal(on_air)
         o = np.flatnonzero(ok)
         if not o.size:
@@ -321,8 +320,6 @@ _SCENARIO_FIELDS = frozenset(f.name for f in fields(MergeScenarioConfig)) - set(
 
 
 def _run_config(config: Mapping[str, Any]) -> MergeAoiRun:
-    from rampmerge.v2x.profiles import expand_run
-
     # v2x.profile / v2x.switches fill in their keys first (scenario and metric ones included; explicit keys win)
     config = expand_run(config)
     for old, new in MOVED_KEYS.items():

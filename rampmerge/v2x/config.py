@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from rampmerge.config_io import require
+from rampmerge.v2x.profiles import PROFILES, expand_sidelink, switches_of
 
 #: The MAC schemes, by the name ``v2x.mac.scheme`` takes: the one list of them (the strategies are in
 #: :data:`rampmerge.v2x.mac.STRATEGIES`). Adding a scheme: its strategy in mac.py, its name here, a test.
@@ -311,13 +312,9 @@ class SidelinkConfig:
     def expand_mapping(data: Mapping[str, Any], path: str) -> dict[str, Any]:
         """The table with its profile's and switches' values filled in (``config_io.from_mapping`` calls this
         before building the dataclass, so the resolved config shows every value used)."""
-        from rampmerge.v2x.profiles import expand_sidelink
-
         return expand_sidelink(data, path or "v2x")
 
     def __post_init__(self) -> None:
-        from rampmerge.v2x.profiles import PROFILES, switches_of
-
         require(self.profile in PROFILES, "profile", self.profile, "one of " + ", ".join(PROFILES))
         switches_of(self.profile, self.switches, "")
         require(len(set(self.switches)) == len(self.switches), "switches", list(self.switches), "distinct switch names")

@@ -198,10 +198,14 @@ class MergeScenario:
         main = self.road[None, :] == 0
         return np.where(main, x_main, x_ramp), np.where(main, 0.0, y_ramp)
 
+    def on_air(self, ms: np.ndarray) -> np.ndarray:
+        """Mask (len(ms), n_scenario) of vehicles on the air: from ``lead_in_m`` before the area until P."""
+        s = self.sigma_m(ms)
+        return (s >= -self.cfg.lead_in_m) & (s < self.length_m[None, :])
+
     def transmitting(self, ms: int) -> np.ndarray:
         """Mask of scenario vehicles that are on the air at ``ms``."""
-        s = self.sigma_m(np.array([ms]))[0]
-        return (s >= -self.cfg.lead_in_m) & (s < self.length_m)
+        return self.on_air(np.array([ms]))[0]
 
     def observed(self, ms: np.ndarray) -> np.ndarray:
         """Mask (len(ms), n_scenario) of vehicles inside the adjusting area."""
