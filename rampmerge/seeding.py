@@ -41,6 +41,8 @@ Gymnasium / PettingZoo env (``envs``),    ``reset seed`` itself for ``e = 0``, t
                                           uint32, then :func:`split_seed`             ``rampmerge run --seed``
 SUMO env level start (``rl.level_start``)  ``SS(root) / 3`` -> ``default_rng``         :func:`level_start_rng`; the
                                                                                       traffic draws stay as they were
+SUMO env belief mixture (``rl.sumo_env``)  ``SS(root) / 4`` -> ``default_rng``         :func:`belief_mixture_rng`;
+                                                                                      one draw per episode
 evaluation (``sim.evaluate``)             root seeds ``1_000_000 + i``                held out from training
 ========================================  ==========================================  ===============================
 
@@ -136,6 +138,15 @@ LEVEL_START = 3
 def level_start_rng(root: int) -> np.random.Generator:
     """The generator of a training episode's level-start draw (whether it starts level, and the offset)."""
     return np.random.default_rng(child_seed(np.random.SeedSequence(root), LEVEL_START))
+
+
+BELIEF_MIXTURE = 4
+"""Fixed child of ``SeedSequence(root)`` for the training env's draw of an episode's belief condition."""
+
+
+def belief_mixture_rng(root: int) -> np.random.Generator:
+    """The generator of a training episode's belief-condition draw (``env.belief_mixture``)."""
+    return np.random.default_rng(child_seed(np.random.SeedSequence(root), BELIEF_MIXTURE))
 
 
 def cursor_episode_seed(seed: int, episode: int) -> int:

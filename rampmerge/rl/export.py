@@ -97,6 +97,44 @@ def export_actor_npz(
     return p
 
 
+def check_init_policy(
+    path: str | Path, cfg: NetworkConfig, observation: ObservationSpec, field: str = "ppo.init_policy"
+) -> None:
+    """Refuse, naming ``field``, an exported policy that cannot start an actor of ``cfg`` trained on
+    ``observation``: another action mode, observation set or divisor, or layer shapes (read without torch,
+    before any env starts)."""
+    from rampmerge.control.policy_numpy import NumpyPolicy
+
+    policy = NumpyPolicy.load(path, obs_dim=None, field=field)
+    if policy.action_mode != cfg.action_mode:
+        allowed = f"a policy with action_mode {cfg.action_mode} (it has {policy.action_mode})"
+        raise ConfigError(field, str(path), allowed)
+    if policy.observation != observation:
+        raise ConfigError(
+            field, str(path), f"a policy trained on this run's observation ({observation}; it has {policy.observation})"
+        )
+    want = [cfg.obs_dim, *cfg.hidden, 2 * cfg.action_dim]
+    have = [int(policy.weights[0].shape[1]), *(int(w.shape[0]) for w in policy.weights)]
+    if have != want:
+        raise ConfigError(field, str(path), f"a policy with layer widths {want} (it has {have})")
+
+
+def load_actor_npz(actor: nn.Module, path: str | Path, field: str = "ppo.init_policy") -> None:
+    """Set the actor's weights to an exported policy's (the inverse of :func:`export_actor_npz`; float32 both
+    ways, so the export of the loaded actor is the file's arrays bit for bit). Shapes are checked."""
+    from rampmerge.control.policy_numpy import NumpyPolicy
+
+    policy = NumpyPolicy.load(path, obs_dim=None, field=field)
+    linears = [m for m in _beta_head(actor).net if isinstance(m, nn.Linear)]
+    shapes = [tuple(layer.weight.shape) for layer in linears]
+    if shapes != [tuple(w.shape) for w in policy.weights]:
+        raise ConfigError(field, str(path), f"a policy with layers {shapes}")
+    with torch.no_grad():
+        for layer, w, b in zip(linears, policy.weights, policy.biases, strict=True):
+            layer.weight.copy_(torch.as_tensor(w, dtype=layer.weight.dtype))
+            layer.bias.copy_(torch.as_tensor(b, dtype=layer.bias.dtype))
+
+
 def _load_failure(exc: BaseException) -> str:
     """What was wrong with a file ``torch.load(weights_only=True)`` refused, in one line."""
     text = str(exc)

@@ -37,7 +37,7 @@ from rampmerge.errors import ConfigError
 from rampmerge.rl.advantage import compute_advantages, flatten_valid, make_gae
 from rampmerge.rl.collector import collect_with_collector
 from rampmerge.rl.cursor import EnvCursor, Rollout
-from rampmerge.rl.export import load_checkpoint
+from rampmerge.rl.export import load_actor_npz, load_checkpoint
 from rampmerge.rl.models import LOG_PROB_KEY, OBS_KEY, NetworkConfig, build_actor, build_critic
 from rampmerge.rl.protocol import MergeEnv
 
@@ -99,6 +99,14 @@ class PPOConfig:
     """Updates per training run."""
     seed: int = 0
     """Root seed: torch's generator and the environment's episode seeds derive from it (see rampmerge.seeding)."""
+    init_policy: str = ""
+    """Fine-tuning (issue 14): start the actor from this exported policy (``.npz``, e.g. a shipped one) instead
+    of random weights; "" = from scratch. Its action mode, observation set and every divisor must be this
+    training's (checked before the env starts). The critic starts fresh (the file holds no critic: see
+    ``critic_warmup_iterations``). A resumed run continues from its checkpoint and does not read it again."""
+    critic_warmup_iterations: int = 0
+    """The first iterations update the critic only (the actor's loss and entropy bonus are left out), so that a
+    fresh critic learns the values of an ``init_policy`` before its advantages move the policy. 0: none."""
     network: NetworkConfig = field(default_factory=NetworkConfig)
 
     def __post_init__(self) -> None:
@@ -115,6 +123,12 @@ class PPOConfig:
         require(self.iterations >= 0, "ppo.iterations", self.iterations, ">= 0")
         require(self.collector in ("slots", "torchrl"), "ppo.collector", self.collector, "slots or torchrl")
         require(self.logger in LOGGERS, "ppo.logger", self.logger, " or ".join(LOGGERS))
+        require(
+            0 <= self.critic_warmup_iterations <= max(self.iterations - 1, 0),
+            "ppo.critic_warmup_iterations",
+            self.critic_warmup_iterations,
+            "0 .. iterations - 1 (at least one iteration must train the actor)",
+        )
 
 
 def env_action(action: np.ndarray) -> np.ndarray:
@@ -198,6 +212,8 @@ class PPOTrainer:
         self.metadata = dict(metadata or {})
         torch.manual_seed(cfg.seed)  # the torch entry of rampmerge.seeding's table
         self.actor = build_actor(cfg.network)
+        if cfg.init_policy:  # after build_actor, so the critic's initialisation (and torch's stream) is unchanged
+            load_actor_npz(self.actor, cfg.init_policy, "ppo.init_policy")
         self.critic = build_critic(cfg.network)
         self.gae = make_gae(self.critic, cfg.gamma, cfg.gae_lambda)
         self.loss = ClipPPOLoss(
@@ -245,13 +261,14 @@ class PPOTrainer:
             batch_size=min(cfg.minibatch_size, n),
         )
         buffer.extend(flat.exclude("slot", "step"))
+        critic_only = self.iteration < cfg.critic_warmup_iterations
         stats: dict[str, list[float]] = {}
         for _ in range(cfg.epochs):
             for _ in range(max(n // cfg.minibatch_size, 1)):
                 batch = buffer.sample()
                 out = self.loss(batch)
-                total = out["loss_objective"] + out["loss_critic"]
-                if "loss_entropy" in out.keys(include_nested=False):
+                total = out["loss_critic"] if critic_only else out["loss_objective"] + out["loss_critic"]
+                if "loss_entropy" in out.keys(include_nested=False) and not critic_only:
                     total = total + out["loss_entropy"]
                 self.optim.zero_grad()
                 total.backward()

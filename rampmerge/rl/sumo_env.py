@@ -18,6 +18,9 @@ A vehicle ends with
 Steps with no agent in any slot are simulated without a decision. The episode is over at
 ``sim.duration_s`` or, with ``end_when_merged``, once every ramp vehicle has finished.
 
+``env.belief_mixture`` trains on V2X beliefs: each episode runs under one belief condition drawn from it
+(:mod:`rampmerge.rl.belief_mixture`); without it, under the scenario's ``beliefs``.
+
 ``env.observation`` picks the observation set ("paper" or "extended", :mod:`rampmerge.control.mdp`);
 ``env.level_start_share`` is the share of episodes whose platoon start is rewritten so that a main-road
 vehicle reaches P level with the first ramp vehicle (:mod:`rampmerge.rl.level_start`). The first ramp
@@ -40,9 +43,10 @@ from rampmerge.control import mdp, reward
 from rampmerge.control.takeover import MergeTakeover, MergeVehicle
 from rampmerge.nets.frame import load_frame
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
+from rampmerge.rl.belief_mixture import condition_config, parse_condition
 from rampmerge.rl.level_start import START_OFFSET_M, level_at_takeover, level_start_specs
 from rampmerge.rl.protocol import StepResult
-from rampmerge.seeding import level_start_rng, split_seed
+from rampmerge.seeding import belief_mixture_rng, level_start_rng, split_seed
 from rampmerge.sim.loop import Episode, draw_traffic, resolve_net
 from rampmerge.sim.wiring import make_takeover
 
@@ -68,9 +72,15 @@ class SumoEnvConfig:
     level_start_share: float = 0.0
     """Share of episodes (0 .. 1) whose start is rewritten so that main.0 reaches P level with ramp.0, within
     +-5 m at the takeover (:mod:`rampmerge.rl.level_start`); platoon starts only. 0: the paper's start, unchanged."""
+    belief_mixture: tuple[str, ...] = ()
+    """Training on V2X beliefs (issue 14): belief conditions ("perfect" or "<scheme>/<interferers>", e.g.
+    "enhanced/20"; :mod:`rampmerge.rl.belief_mixture`), one drawn uniformly per episode from its own seeded
+    stream. Empty: every episode under the scenario's ``beliefs`` and ``v2x``."""
     reward: reward.RewardConfig = field(default_factory=reward.RewardConfig)
 
     def __post_init__(self) -> None:
+        for text in self.belief_mixture:
+            parse_condition(text)
         require(self.n_slots >= 1, "env.n_slots", self.n_slots, ">= 1")
         require(self.vehicle_timeout_s > 0, "env.vehicle_timeout_s", self.vehicle_timeout_s, "> 0")
         require(self.observation_gap_scale_m > 0, "env.observation_gap_scale_m", self.observation_gap_scale_m, "> 0")
@@ -124,6 +134,9 @@ class SumoMergeEnv:
         self._first_id = ""
         self._first_level = False
         self._frame = None
+        self._conditions = tuple(parse_condition(text) for text in self.env_config.belief_mixture)
+        self.condition = ""
+        """The belief condition of the running episode ("" without a mixture)."""
         g, m = self.config.geometry, self.config.merge
         self._geo = g  # the reward reads L_m, L_a and R_w from the scenario's one ramp description
         steer = np.radians(m.max_steer_deg)
@@ -236,7 +249,11 @@ class SumoMergeEnv:
         self._pending = []
         self._first_id, self._first_level = "", False
         seeds = split_seed(seed)
-        ep = Episode(self.config, seeds, self._net, specs=self._specs(seed, seeds), takeover=self._takeover())
+        config = self.config
+        if self._conditions:  # the draw has its own stream: the traffic and level start stay as without it
+            condition = self._conditions[int(belief_mixture_rng(seed).integers(len(self._conditions)))]
+            config, self.condition = condition_config(config, condition), condition.name
+        ep = Episode(config, seeds, self._net, specs=self._specs(seed, seeds), takeover=self._takeover())
         self._episode = ep.__enter__()
         self._advance()
         self._skip_to_decision()

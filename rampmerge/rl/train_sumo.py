@@ -89,7 +89,7 @@ def train_from_config(
 
     check_backend(backend, address)
     from rampmerge.rl import ppo
-    from rampmerge.rl.export import export_actor_npz, policy_metadata
+    from rampmerge.rl.export import check_init_policy, export_actor_npz, policy_metadata
     from rampmerge.rl.policy_shape import network_for, observation_spec
 
     # the actor's width and action mode follow env.observation and merge.lateral_only (rampmerge.rl.policy_shape)
@@ -97,6 +97,8 @@ def train_from_config(
     cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, network=network))
     observation = observation_spec(cfg.scenario, cfg.env)
     rate_limit = cfg.scenario.merge.max_steer_rate_deg_per_s
+    if cfg.ppo.init_policy:  # before any env starts or file is written
+        check_init_policy(cfg.ppo.init_policy, network, observation)
 
     out_dir.mkdir(parents=True, exist_ok=True)
     policy = out_dir / POLICY_NAME
