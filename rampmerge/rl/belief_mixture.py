@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from rampmerge.config import ExperimentConfig
 from rampmerge.errors import ConfigError
+from rampmerge.seeding import belief_mixture_rng
 from rampmerge.v2x.config import SCHEMES
 
 PERFECT = "perfect"
@@ -66,3 +67,9 @@ def condition_config(config: ExperimentConfig, condition: BeliefCondition) -> Ex
     beliefs = dataclasses.replace(config.beliefs, mode="v2x", interferers=condition.interferers)
     mac = dataclasses.replace(config.v2x.mac, scheme=condition.scheme)
     return dataclasses.replace(config, beliefs=beliefs, v2x=dataclasses.replace(config.v2x, mac=mac))
+
+
+def draw_condition(conditions: tuple[BeliefCondition, ...], root_seed: int) -> BeliefCondition:
+    """The condition of the training episode with root seed ``root_seed``: uniform over ``conditions``, from the
+    episode's own stream (the traffic draw and the level start do not consume it)."""
+    return conditions[int(belief_mixture_rng(root_seed).integers(len(conditions)))]

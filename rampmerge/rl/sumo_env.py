@@ -43,10 +43,10 @@ from rampmerge.control import mdp, reward
 from rampmerge.control.takeover import MergeTakeover, MergeVehicle
 from rampmerge.nets.frame import load_frame
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
-from rampmerge.rl.belief_mixture import condition_config, parse_condition
+from rampmerge.rl.belief_mixture import condition_config, draw_condition, parse_condition
 from rampmerge.rl.level_start import START_OFFSET_M, level_at_takeover, level_start_specs
 from rampmerge.rl.protocol import StepResult
-from rampmerge.seeding import belief_mixture_rng, level_start_rng, split_seed
+from rampmerge.seeding import level_start_rng, split_seed
 from rampmerge.sim.loop import Episode, draw_traffic, resolve_net
 from rampmerge.sim.wiring import make_takeover
 
@@ -251,7 +251,7 @@ class SumoMergeEnv:
         seeds = split_seed(seed)
         config = self.config
         if self._conditions:  # the draw has its own stream: the traffic and level start stay as without it
-            condition = self._conditions[int(belief_mixture_rng(seed).integers(len(self._conditions)))]
+            condition = draw_condition(self._conditions, seed)
             config, self.condition = condition_config(config, condition), condition.name
         ep = Episode(config, seeds, self._net, specs=self._specs(seed, seeds), takeover=self._takeover())
         self._episode = ep.__enter__()
