@@ -254,6 +254,17 @@ CASES: dict[str, Case] = {
         ("evaluate", "--controller", "cacc-tp", "--seeds", "1", "--set", "sim.bogus=1", "--out", "out"), "sim.bogus"
     ),
     "train set unknown key": Case(("train", "--set", "ppo.bogus=1", "--out", "out"), "ppo.bogus"),
+    # training on V2X beliefs (issue 14)
+    "train missing init policy": Case(
+        ("train", "--set", 'ppo.init_policy="nope.npz"', "--out", "out"), "ppo.init_policy"
+    ),
+    "train bad belief condition": Case(
+        ("train", "--set", 'env.belief_mixture=["enhanced/x"]', "--out", "out"), "env.belief_mixture"
+    ),
+    "train warm-up without an actor iteration": Case(
+        ("train", "--set", "ppo.iterations=2", "--set", "ppo.critic_warmup_iterations=2", "--out", "out"),
+        "ppo.critic_warmup_iterations",
+    ),
 }
 
 
