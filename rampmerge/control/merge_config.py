@@ -58,6 +58,9 @@ class MergeConfig:
     ``shield_speed_uncertainty_mps`` at each end."""
     shield_speed_uncertainty_mps: float = 2.0
     """Backup shield: the others' speed uncertainty for ``shield_aoi_inflation`` (m/s, >= 0)."""
+    shield_leader_decel_mps2: float = 0.0
+    """Backup shield: predict the vehicles ahead of the ego (body centre ahead in x) braking at this rate until
+    they stop, instead of at constant velocity (RSS's braking leader; m/s^2, 0 .. 9). 0: constant velocity."""
     wheelbase_m: float = 4.5
     """Bicycle-model wheelbase L (m; paper: the vehicle length 4.5 m); must be <= vehicle.length_m."""
     steering_law: SteeringLawName = "tan"
@@ -118,6 +121,12 @@ class MergeConfig:
             "merge.shield_speed_uncertainty_mps",
             self.shield_speed_uncertainty_mps,
             ">= 0",
+        )
+        require(
+            0.0 <= self.shield_leader_decel_mps2 <= 9.0,
+            "merge.shield_leader_decel_mps2",
+            self.shield_leader_decel_mps2,
+            "0 .. 9 (the vehicles' emergency deceleration)",
         )
         require(self.controller != "rl" or self.policy != "", "merge.policy", self.policy, "a .npz path for rl")
         require(self.near_distance_m > 0, "merge.near_distance_m", self.near_distance_m, "> 0")

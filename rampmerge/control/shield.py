@@ -153,6 +153,10 @@ class BackupConfig:
     each end."""
     speed_uncertainty_mps: float = 2.0
     """The others' speed uncertainty for ``aoi_inflation`` (m/s)."""
+    leader_decel_mps2: float = 0.0
+    """The vehicles ahead of the ego (body centre ahead in x) are predicted braking at this rate until they stop
+    (m/s^2; 0: constant velocity, as every other vehicle). Beliefs carry no acceleration; a leader braking behind
+    a slow queue is what the constant-velocity prediction misses (docs/rl.md, "backup shield")."""
     road_edge_check: collision.RoadEdgeCheck = "footprint"
     """The road-edge test on the predicted bodies (``merge.road_edge_check``, the loop's Hard-C test)."""
 
@@ -166,6 +170,7 @@ class BackupConfig:
             f"0 < decel <= {MAX_BACKUP_DECEL_MPS2}",
         )
         require(self.heading_time_s > 0, "merge.shield_heading_time_s", self.heading_time_s, "> 0")
+        require(self.leader_decel_mps2 >= 0, "merge.shield_leader_decel_mps2", self.leader_decel_mps2, ">= 0")
         require(
             self.speed_uncertainty_mps >= 0,
             "merge.shield_speed_uncertainty_mps",
@@ -312,7 +317,8 @@ def trajectory_collides(path: Trajectory, others: Kinematics, bike: bicycle.Bicy
         return False
     t = np.arange(1, path.x_m.shape[0] + 1)[:, None] * bike.step_s  # (T, 1)
     cos, sin = np.cos(others.heading_rad), np.sin(others.heading_rad)
-    px, py = others.x_m + others.speed_mps * cos * t, others.y_m + others.speed_mps * sin * t  # (T, n)
+    run = predicted_run_m(path, others, bike, cfg, t)
+    px, py = others.x_m + run * cos, others.y_m + run * sin  # (T, n)
     half = 0.5 * bike.wheelbase_m
     qx, qy = px + half * cos, py + half * sin
     ex, ey = bicycle.body_centre_from_rear_axle(path.x_m, path.y_m, path.heading_rad, bike.wheelbase_m)
@@ -326,6 +332,26 @@ def trajectory_collides(path: Trajectory, others: Kinematics, bike: bicycle.Bicy
     ego_boxes = collision.box_corners(ex[ti], ey[ti], path.heading_rad[ti], bike.length_m, bike.width_m)
     boxes = collision.box_corners(qx[ti, oj], qy[ti, oj], others.heading_rad[oj], length[oj], bike.width_m)
     return bool(collision.polygons_overlap(ego_boxes, boxes).any())
+
+
+def predicted_run_m(
+    path: Trajectory, others: Kinematics, bike: bicycle.BicycleConfig, cfg: BackupConfig, t: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """How far each other vehicle has driven along its heading at the times ``t`` ((T, 1) s): v t, or, for the
+    vehicles ahead of the ego with ``cfg.leader_decel_mps2`` > 0, v t' - b t'^2 / 2 with t' = min(t, v / b)
+    (braking to a stop). "Ahead": body centre ahead, in x, of the ego's at the path's first step (0.1 s from
+    now). Never more than v t, so :func:`reachable`'s bound still holds."""
+    v = np.maximum(np.asarray(others.speed_mps, dtype=np.float64), 0.0)
+    if cfg.leader_decel_mps2 <= 0:
+        return v * t
+    b = cfg.leader_decel_mps2
+    ego_cx, _ = bicycle.body_centre_from_rear_axle(
+        float(path.x_m[0]), float(path.y_m[0]), float(path.heading_rad[0]), bike.wheelbase_m
+    )
+    ox, _ = bicycle.body_centre_from_rear_axle(others.x_m, others.y_m, others.heading_rad, bike.wheelbase_m)
+    ahead = ox > ego_cx
+    braking = np.minimum(t, v / b)
+    return np.where(ahead, v * braking - 0.5 * b * braking * braking, v * t)
 
 
 def trajectory_off_road(

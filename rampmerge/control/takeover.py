@@ -129,6 +129,7 @@ class MergeTakeover:
             heading_time_s=self.merge.shield_heading_time_s,
             aoi_inflation=self.merge.shield_aoi_inflation,
             speed_uncertainty_mps=self.merge.shield_speed_uncertainty_mps,
+            leader_decel_mps2=self.merge.shield_leader_decel_mps2,
             road_edge_check=self.merge.road_edge_check,
         )
         self.road = setup.road

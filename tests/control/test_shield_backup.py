@@ -24,6 +24,7 @@ from rampmerge.control.shield import (
     follower_in_lane,
     hold_lane_steer_rad,
     predicted_conflict,
+    predicted_run_m,
     rollout,
 )
 from rampmerge.errors import ConfigError
@@ -182,8 +183,14 @@ def _reference_verdict(e, accel, steer, others, road, bike, cfg):
             if collision.road_edge_violation(box, road, cfg.road_edge_check):
                 return False
             t = k * bike.step_s
-            px = o.x_m + o.speed_mps * np.cos(o.heading_rad) * t
-            py = o.y_m + o.speed_mps * np.sin(o.heading_rad) * t
+            if k == 1:  # "ahead" of the ego's first predicted pose, as documented
+                ocx, _ = bicycle.body_centre_from_rear_axle(o.x_m, o.y_m, o.heading_rad, bike.wheelbase_m)
+                ahead = (ocx > cx[0]) & (cfg.leader_decel_mps2 > 0)
+            b = max(cfg.leader_decel_mps2, 1e-12)
+            tb = np.minimum(t, o.speed_mps / b)
+            run = np.where(ahead, o.speed_mps * tb - 0.5 * b * tb * tb, o.speed_mps * t)
+            px = o.x_m + run * np.cos(o.heading_rad)
+            py = o.y_m + run * np.sin(o.heading_rad)
             qx, qy = bicycle.body_centre_from_rear_axle(px, py, o.heading_rad, bike.wheelbase_m)
             boxes = collision.box_corners(qx, qy, o.heading_rad, bike.length_m + 2 * grow, bike.width_m)
             if collision.vehicles_collide(box, boxes).any():
@@ -199,11 +206,12 @@ def _reference_verdict(e, accel, steer, others, road, bike, cfg):
     n=st.integers(0, 12),
     rate=st.sampled_from([None, 40.0]),
     inflate=st.booleans(),
+    brake=st.sampled_from([0.0, 3.0]),
 )
-def test_filtered_check_equals_the_unfiltered_one(seed, n, rate, inflate):
+def test_filtered_check_equals_the_unfiltered_one(seed, n, rate, inflate, brake):
     rng = np.random.default_rng(seed)
     bike = dataclasses.replace(BIKE, max_steer_rate_deg_per_s=rate)
-    cfg = BackupConfig(aoi_inflation=inflate)
+    cfg = BackupConfig(aoi_inflation=inflate, leader_decel_mps2=brake)
     e = ego(
         x=rng.uniform(-170, -10), y=rng.choice([-3.75, 0.0]) + rng.uniform(-1, 1), v=rng.uniform(0, 25),
         phi=rng.uniform(-0.2, 0.2), steer=rng.uniform(-0.2, 0.2),
@@ -240,6 +248,29 @@ def test_float_rollout_is_the_bicycle_model(rate, law):
     assert path.heading_rad[-1] == pytest.approx(state.heading_rad[0], abs=1e-12)
 
 
+# -- (d') a braking leader ------------------------------------------------------------------------------------------
+# Ego and leader at 15 m/s in one lane, rear axles 6 m apart (1.5 m of free gap); the policy coasts (a = 0). At
+# constant velocity the gap never shrinks: safe. With the leader braking at 4.5 m/s^2 from now it covers
+# 15 t - 2.25 t^2 = 24.75 m in 3 s; the ego covers 1.5 m in the policy's step, then brakes from 15 m/s one step
+# later: 1.5 + 0.1 (29 x 15 - 0.45 x 406) = 26.73 m, and its speed stays above the leader's at every step, so the
+# gap shrinks all the way, by 1.98 m > 1.5 m: unsafe. Braking now the ego covers 0.1 (30 x 15 - 0.45 x 435) =
+# 25.43 m, 0.68 m closer: the backup is safe and applies. With 2.5 m of free gap (d = 7 m) 1.98 m is fine.
+
+
+def test_a_braking_leader_is_caught_only_with_the_leader_deceleration():
+    same_speed = leader(6.0, v=15.0)
+    assert backup_verdict(ego(), 0.0, 0.0, same_speed, ROAD, BIKE, CFG).action_safe
+    braking = BackupConfig(leader_decel_mps2=4.5)
+    verdict = backup_verdict(ego(), 0.0, 0.0, same_speed, ROAD, BIKE, braking)
+    assert not verdict.action_safe and verdict.backup_safe and verdict.applies_backup
+    assert backup_verdict(ego(), 0.0, 0.0, leader(7.0, v=15.0), ROAD, BIKE, braking).action_safe
+    # only the vehicles ahead brake (one braking behind would only help the ego): by hand at t = 1 s and 4 s
+    path = rollout(ego(), (0.0, 0.0), BIKE, CFG)
+    two = Kinematics.of([-140.0, -160.0], [0.0, -3.75], [4.0, 4.0], [0.0, 0.0])
+    run = predicted_run_m(path, two, BIKE, BackupConfig(leader_decel_mps2=2.0), np.array([[1.0], [4.0]]))
+    np.testing.assert_allclose(run, [[4.0 - 1.0, 4.0], [4.0, 16.0]])  # ahead: 4 t - t^2 until it stops at 2 s
+
+
 # -- (e) AoI inflation ---------------------------------------------------------------------------------------------
 
 
@@ -274,6 +305,8 @@ def test_kinematics_age_defaults_to_zero_and_follows_subsets():
         ("shield_backup_decel_mps2", 13.0, "merge.shield_backup_decel_mps2"),
         ("shield_backup_decel_mps2", 10.0, "merge.shield_backup_decel_mps2"),  # > vehicle.emergency_decel_mps2 9
         ("shield_speed_uncertainty_mps", -1.0, "merge.shield_speed_uncertainty_mps"),
+        ("shield_leader_decel_mps2", -1.0, "merge.shield_leader_decel_mps2"),
+        ("shield_leader_decel_mps2", 9.5, "merge.shield_leader_decel_mps2"),
         ("shield_aoi_inflation", "yes", "merge.shield_aoi_inflation"),
         ("shield", "rss", "merge.shield"),
     ],
