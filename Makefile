@@ -102,8 +102,8 @@ eval-table: $(STAMP)  ## every merge controller (CACC-TP, sumo-lc, full and late
 eval-table-v2x: $(STAMP)  ## the evaluation table under ground truth and V2X beliefs (ESB-SPS and SB-SPS, 20 interferers, net off), 300 seeds from 7 000 000 -> results/eval-table-v2x/ (QUICK=1: 2 seeds)
 	$(BIN)/python experiments/rl/eval_table.py --quiet --beliefs truth,v2x-enhanced,v2x-standard --out results/eval-table-v2x$(if $(QUICK),-quick) --seeds $(if $(QUICK),2,300)
 
-v2x-training: $(STAMP)  ## issue 14: fine-tune both shipped policies on ground truth, on ESB-SPS beliefs (20 interferers) and on the belief mixture, 3 seeds each; each alone under V2X on 100 seeds from 7 000 000 -> results/v2x-training/ (QUICK=1: 1 short iteration, 2 seeds)
-	$(BIN)/python experiments/rl/v2x_training.py --quiet --out results/v2x-training$(if $(QUICK),-quick) $(if $(QUICK),--quick)
+v2x-training: $(STAMP)  ## issue 14: fine-tune both shipped policies on ground truth, on ESB-SPS beliefs (20 interferers) and on the belief mixture, 3 seeds each; each alone under V2X and under ground truth on 100 seeds from 7 000 000 -> results/v2x-training/ (QUICK=1: 1 short iteration, 2 seeds)
+	$(BIN)/python experiments/rl/v2x_training.py --quiet --eval-beliefs v2x-enhanced,truth --out results/v2x-training$(if $(QUICK),-quick) $(if $(QUICK),--quick)
 
 # Every paper experiment. The full fig-training trains 3 seeds (~1.5 h); QUICK=1 runs everything reduced with the
 # shipped policy in a few minutes (CI runs it).

@@ -15,9 +15,10 @@ reward. Each trained policy, and the shipped start policy, is then evaluated alo
 V2X with 20 interferers and the safety net off (eval_table.py's ``v2x-enhanced``) on the same held-out seeds.
 
 Outputs in ``--out``: ``train/<kind>-<condition>-s<seed>/`` (each a ``rampmerge train`` folder, resumable),
-``eval/<kind>-<condition>-s<seed>/`` (each a ``rampmerge evaluate`` folder, resumable), and
+``eval/<kind>-<condition>-s<seed>/`` (each a ``rampmerge evaluate`` folder, resumable; ``--eval-beliefs`` adds
+other evaluation conditions, e.g. ``truth``, into ``eval-<beliefs>/``), and
 
-* ``policies.csv``: one row per policy: success / collision / road-edge / timeout rates (Wilson intervals),
+* ``policies.csv``: one row per policy and evaluation condition (``evaluated_on``): success / collision / road-edge / timeout rates (Wilson intervals),
   objective per vehicle, the training's median wall time per iteration and its training success;
 * ``twins.csv``: per kind, V2X condition and seed, and pooled over the seeds: the paired difference (V2X-trained
   minus its ground-truth twin) of the success share and the collision share over the evaluation seeds (t
@@ -44,7 +45,7 @@ from rampmerge.figures import fail, figure_parser
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from eval_table import FIRST_SEED, belief_config, paired, per_seed  # noqa: E402
+from eval_table import BELIEFS, FIRST_SEED, belief_config, paired, per_seed  # noqa: E402
 
 KINDS = {
     "lateral": (HERE / "finetune_lateral.toml", "models/ppo_merge_lateral.npz"),
@@ -53,6 +54,7 @@ KINDS = {
 TRUTH = "truth"
 CONDITIONS = (TRUTH, "v2x-enhanced", "mixture")
 EVAL_BELIEFS = "v2x-enhanced"
+"""The evaluation condition of the issue (eval_table.py's name); ``--eval-beliefs`` adds others (``truth``)."""
 FULL_SEEDS, QUICK_SEEDS = 100, 2
 START = "shipped"
 
@@ -102,7 +104,9 @@ def training_summary(folder: Path) -> dict[str, float]:
     }
 
 
-def evaluate_all(args, out: Path, policies: dict) -> dict[tuple[str, str, int], tuple[dict, pd.DataFrame]]:
+def evaluate_all(args, out: Path, policies: dict) -> dict[str, dict[tuple[str, str, int], tuple[dict, pd.DataFrame]]]:
+    """Every policy (and the shipped start policies) alone under each of ``args.eval_beliefs``, into
+    ``eval/<name>`` (the issue's condition) or ``eval-<beliefs>/<name>``."""
     from rampmerge.sim.evaluate import aggregate, evaluation_config, write_evaluation
     from rampmerge.sweep.evaluate import run_evaluation
 
@@ -110,26 +114,30 @@ def evaluate_all(args, out: Path, policies: dict) -> dict[tuple[str, str, int], 
     targets = dict(policies)
     for kind in args.kinds:
         targets[(kind, START, -1)] = Path(KINDS[kind][1])
-    results = {}
-    for (kind, condition, seed), policy in targets.items():
-        name = f"{kind}-{condition}" + (f"-s{seed}" if seed >= 0 else "")
-        config = evaluation_config(belief_config(EVAL_BELIEFS), "rl", str(policy), None, "none")
-        done = run_evaluation(config, seeds, out / "eval" / name, jobs=args.jobs, show_progress=not args.quiet)
-        if done.interrupted:
-            raise KeyboardInterrupt
-        rows = list(done.rows)
-        agg = aggregate(rows)
-        meta = {"policy": str(policy), "beliefs": EVAL_BELIEFS, "first_seed": args.first_seed}
-        write_evaluation(out / "eval" / name, rows, agg, meta)
-        results[(kind, condition, seed)] = (agg, per_seed(rows))
-        print(f"{name}: success {agg['success_rate']:.4f}, collisions {agg['collision_rate']:.4f}", flush=True)
+    results: dict[str, dict] = {}
+    for beliefs in args.eval_beliefs:
+        where = out / ("eval" if beliefs == EVAL_BELIEFS else f"eval-{beliefs}")
+        results[beliefs] = {}
+        for (kind, condition, seed), policy in targets.items():
+            name = f"{kind}-{condition}" + (f"-s{seed}" if seed >= 0 else "")
+            config = evaluation_config(belief_config(beliefs), "rl", str(policy), None, "none")
+            done = run_evaluation(config, seeds, where / name, jobs=args.jobs, show_progress=not args.quiet)
+            if done.interrupted:
+                raise KeyboardInterrupt
+            rows = list(done.rows)
+            agg = aggregate(rows)
+            meta = {"policy": str(policy), "beliefs": beliefs, "first_seed": args.first_seed}
+            write_evaluation(where / name, rows, agg, meta)
+            results[beliefs][(kind, condition, seed)] = (agg, per_seed(rows))
+            print(f"{beliefs} {name}: success {agg['success_rate']:.4f}, collisions {agg['collision_rate']:.4f}")
     return results
 
 
-def policy_rows(out: Path, results: dict) -> pd.DataFrame:
+def policy_rows(out: Path, results: dict, beliefs: str = EVAL_BELIEFS) -> pd.DataFrame:
     rows = []
     for (kind, condition, seed), (agg, _) in results.items():
-        row = {"kind": kind, "trained_on": condition, "train_seed": seed if seed >= 0 else math.nan}
+        row = {"evaluated_on": beliefs, "kind": kind, "trained_on": condition}
+        row["train_seed"] = seed if seed >= 0 else math.nan
         row.update({k: agg[k] for k in agg})
         if seed >= 0:
             row.update(training_summary(out / "train" / f"{kind}-{condition}-s{seed}"))
@@ -137,7 +145,7 @@ def policy_rows(out: Path, results: dict) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def twin_rows(results: dict, policies: pd.DataFrame) -> pd.DataFrame:
+def twin_rows(results: dict, policies: pd.DataFrame, beliefs: str = EVAL_BELIEFS) -> pd.DataFrame:
     """V2X-trained minus its ground-truth twin, per seed and pooled (the per-seed differences of every training
     seed, paired by evaluation seed)."""
     rows = []
@@ -146,7 +154,8 @@ def twin_rows(results: dict, policies: pd.DataFrame) -> pd.DataFrame:
         seeds = sorted(s for k, c, s in keys if (k, c) == (kind, condition) and (kind, TRUTH, s) in results)
         pooled = {"success_share": [], "collision_share": []}
         for seed in [*seeds, None]:
-            row = {"kind": kind, "trained_on": condition, "train_seed": "pooled" if seed is None else seed}
+            row = {"evaluated_on": beliefs, "kind": kind, "trained_on": condition}
+            row["train_seed"] = "pooled" if seed is None else seed
             for key in pooled:
                 if seed is None:
                     a = pd.concat(pooled[key][0::2], ignore_index=True) if pooled[key] else pd.Series(dtype=float)
@@ -178,9 +187,10 @@ def _cost_ratio(policies: pd.DataFrame, kind: str, condition: str, seed) -> floa
     return median(condition) / median(TRUTH)
 
 
-def markdown(policies: pd.DataFrame, twins: pd.DataFrame, args) -> str:
+def markdown(policies: pd.DataFrame, twins: pd.DataFrame, args, beliefs: str = EVAL_BELIEFS) -> str:
+    what = "ground truth" if beliefs == TRUTH else f"{beliefs} (20 interferers)"
     lines = [
-        f"Evaluation: {EVAL_BELIEFS} (20 interferers, net off), seeds {args.first_seed} .. "
+        f"Evaluation: {what}, net off, seeds {args.first_seed} .. "
         f"{args.first_seed + args.seeds - 1}; each policy alone (no shield).",
         "",
         "| kind | trained on | seed | success | collision | road edge | timeout | objective / veh | s / iteration |",
@@ -219,6 +229,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train-seeds", default=None, help="comma-separated training seeds (default 0,1,2; quick 0)")
     parser.add_argument("--seeds", type=int, help=f"evaluation seeds (default {FULL_SEEDS}; quick {QUICK_SEEDS})")
     parser.add_argument("--first-seed", type=int, default=FIRST_SEED, help=f"first evaluation seed ({FIRST_SEED})")
+    parser.add_argument(
+        "--eval-beliefs", default=EVAL_BELIEFS, help=f"comma-separated evaluation conditions (default {EVAL_BELIEFS}; "
+        "also truth, v2x-standard)"
+    )  # fmt: skip
     parser.add_argument("--jobs", type=int, default=2, help="evaluation worker processes (default 2)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
@@ -237,6 +251,10 @@ def main(argv: list[str] | None = None) -> int:
         return fail(f"--seeds: {args.seeds} is invalid; allowed: >= 1")
     if args.jobs < 1:
         return fail(f"--jobs: {args.jobs} is invalid; allowed: >= 1")
+    evals = args.eval_beliefs.split(",")
+    if any(e not in BELIEFS for e in evals) or len(set(evals)) < len(evals):
+        return fail(f"--eval-beliefs: {args.eval_beliefs} is invalid; allowed: distinct names of {', '.join(BELIEFS)}")
+    args.eval_beliefs = evals
     args.kinds, args.conditions, args.train_seeds = kinds, conditions, [int(p) for p in text.split(",")]
     out = Path(args.out)
     try:
@@ -250,13 +268,16 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     from rampmerge.sim.outputs import write_csv
 
-    table = policy_rows(out, results)
-    twins = twin_rows(results, table)
-    write_csv(out / "policies.csv", table)
-    write_csv(out / "twins.csv", twins)
+    tables, twin_tables, text = [], [], []
+    for beliefs, by_policy in results.items():
+        tables.append(policy_rows(out, by_policy, beliefs))
+        twin_tables.append(twin_rows(by_policy, tables[-1], beliefs))
+        text.append(markdown(tables[-1], twin_tables[-1], args, beliefs))
+    write_csv(out / "policies.csv", pd.concat(tables, ignore_index=True))
+    write_csv(out / "twins.csv", pd.concat(twin_tables, ignore_index=True))
     from rampmerge.atomic import write_text_atomic
 
-    write_text_atomic(out / "v2x_training.md", markdown(table, twins, args))
+    write_text_atomic(out / "v2x_training.md", "\n".join(text))
     print(f"wrote {out}/policies.csv, twins.csv, v2x_training.md")
     return 0
 

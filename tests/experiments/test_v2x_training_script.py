@@ -80,6 +80,7 @@ def test_twin_rows_pair_by_evaluation_seed_and_pool_the_training_seeds():
         (["--train-seeds", "a"], "--train-seeds"),
         (["--seeds", "0"], "--seeds"),
         (["--jobs", "0"], "--jobs"),
+        (["--eval-beliefs", "sensors"], "--eval-beliefs"),
     ],
 )
 def test_bad_arguments_are_one_line_and_exit_2(argv, field, tmp_path, capsys):
