@@ -1,7 +1,8 @@
 """The evaluation table: every merge controller on the same held-out seeds, ground truth (issue 11).
 
 CACC-TP, SUMO's own lane changing (sumo-lc), the full (a, delta) policy and the lateral policy, each alone,
-behind the predictive shield and behind the backup-controller shield (issue 14), on the same seeds (common
+behind the predictive shield and behind the backup-controller shield (issue 14; ``+backup-brake``: its prediction
+lets the vehicles ahead brake at :data:`LEADER_DECEL_MPS2`), on the same seeds (common
 random numbers: the same traffic for every controller).
 Each controller is one ``rampmerge evaluate`` run on the shared sweep executor (crash isolation, resume,
 progress; ``OUT/<controller>/``), with the evaluation's episode rule (an episode lasts until every merging
@@ -27,6 +28,7 @@ controller under ground truth on the same seeds (what stale beliefs cost it). ``
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -43,16 +45,21 @@ FULL_SEEDS = 1000
 QUICK_SEEDS = 5
 FULL_POLICY = "models/ppo_merge.npz"
 LATERAL_POLICY = "models/ppo_merge_lateral.npz"
-#: (name, merge.controller, policy, shield)
+#: The backup shield's braking-leader prediction of the ``+backup-brake`` rows (merge.shield_leader_decel_mps2): as
+#: hard as the backup itself brakes. Tuned on seeds 2 000 000 .. 059 with the full policy on ground truth (docs/rl.md).
+LEADER_DECEL_MPS2 = 4.5
+#: (name, merge.controller, policy, shield, merge.shield_leader_decel_mps2)
 VARIANTS = (
-    ("cacc-tp", "cacc-tp", "", "none"),
-    ("sumo-lc", "sumo-lc", "", "none"),
-    ("rl-full", "rl", FULL_POLICY, "none"),
-    ("rl-full+shield", "rl", FULL_POLICY, "predictive"),
-    ("rl-lateral", "rl", LATERAL_POLICY, "none"),
-    ("rl-lateral+shield", "rl", LATERAL_POLICY, "predictive"),
-    ("rl-full+backup", "rl", FULL_POLICY, "backup"),
-    ("rl-lateral+backup", "rl", LATERAL_POLICY, "backup"),
+    ("cacc-tp", "cacc-tp", "", "none", 0.0),
+    ("sumo-lc", "sumo-lc", "", "none", 0.0),
+    ("rl-full", "rl", FULL_POLICY, "none", 0.0),
+    ("rl-full+shield", "rl", FULL_POLICY, "predictive", 0.0),
+    ("rl-lateral", "rl", LATERAL_POLICY, "none", 0.0),
+    ("rl-lateral+shield", "rl", LATERAL_POLICY, "predictive", 0.0),
+    ("rl-full+backup", "rl", FULL_POLICY, "backup", 0.0),
+    ("rl-lateral+backup", "rl", LATERAL_POLICY, "backup", 0.0),
+    ("rl-full+backup-brake", "rl", FULL_POLICY, "backup", LEADER_DECEL_MPS2),
+    ("rl-lateral+backup-brake", "rl", LATERAL_POLICY, "backup", LEADER_DECEL_MPS2),
 )
 BASELINE = "cacc-tp"
 #: belief conditions: name -> (beliefs.mode, v2x.mac.scheme, beliefs.interferers); "truth" is the reference
@@ -66,8 +73,6 @@ TRUTH = "truth"
 
 def belief_config(name: str):
     """The default experiment under one belief condition (:data:`BELIEFS`)."""
-    import dataclasses
-
     from rampmerge.config import ExperimentConfig
 
     mode, scheme, interferers = BELIEFS[name]
@@ -228,10 +233,13 @@ def run(args, n: int, only: list[str], conditions: list[str]) -> int:
     for beliefs in conditions:
         # ground truth keeps the folders it always had (OUT/<controller>), a V2X condition gets its own level
         where = out if beliefs == TRUTH else out / beliefs
-        for name, controller, policy, shield in VARIANTS:
+        for name, controller, policy, shield, leader_decel in VARIANTS:
             if name not in only:
                 continue
             config = evaluation_config(belief_config(beliefs), controller, policy, None, shield)
+            if leader_decel:
+                merge = dataclasses.replace(config.merge, shield_leader_decel_mps2=leader_decel)
+                config = dataclasses.replace(config, merge=merge)
             start = time.perf_counter()
             done = run_evaluation(config, seeds, where / name, jobs=args.jobs, show_progress=not args.quiet)
             wall_s = accumulated_wall_s(where / name, time.perf_counter() - start, done.n_skipped, done.n_seeds)
@@ -242,7 +250,7 @@ def run(args, n: int, only: list[str], conditions: list[str]) -> int:
             rows = list(done.rows)
             agg = aggregate(rows)
             meta = {"controller": controller, "policy": policy, "shield": shield, "first_seed": args.first_seed,
-                    "beliefs": beliefs}  # fmt: skip
+                    "beliefs": beliefs, "shield_leader_decel_mps2": leader_decel}  # fmt: skip
             write_evaluation(where / name, rows, agg, meta)
             results[(beliefs, name)] = (agg, per_seed(rows), wall_s)
             print(f"{beliefs} {name}: success {agg['success_rate']:.4f}, collisions {agg['collision_rate']:.4f} "
