@@ -57,11 +57,12 @@ format: $(STAMP)
 nets: $(STAMP)  ## sumo_nets/ramp.{nod,edg,con,net}.xml from the default geometry
 	$(BIN)/rampmerge nets --out sumo_nets --name ramp
 
-bench: $(STAMP)  ## loop vs bare SUMO, the V2X MAC speed, evaluate on the sweep executor vs the old pool, env workers on Ray vs local
+bench: $(STAMP)  ## loop vs bare SUMO, the V2X MAC speed, evaluate on the sweep executor vs the old pool, training on V2X vs ground truth, env workers on Ray vs local
 	$(BIN)/python experiments/bench/bench_loop.py --coupled $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_v2x.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_evaluate.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_train.py $(if $(QUICK),--quick)
+	$(BIN)/python experiments/bench/bench_v2x_training.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_ray.py $(if $(QUICK),--quick)
 
 FIG_AOR_DIR = results/fig-aor-peor$(if $(QUICK),-quick)
