@@ -18,7 +18,8 @@ Outputs in ``--out``: ``train/<kind>-<condition>-s<seed>/`` (each a ``rampmerge 
 ``eval/<kind>-<condition>-s<seed>/`` (each a ``rampmerge evaluate`` folder, resumable; ``--eval-beliefs`` adds
 other evaluation conditions, e.g. ``truth``, into ``eval-<beliefs>/``), and
 
-* ``policies.csv``: one row per policy and evaluation condition (``evaluated_on``): success / collision / road-edge / timeout rates (Wilson intervals),
+* ``policies.csv``: one row per policy and evaluation condition (``evaluated_on``): success / collision /
+  road-edge / timeout rates (Wilson intervals),
   objective per vehicle, the training's median wall time per iteration and its training success;
 * ``twins.csv``: per kind, V2X condition and seed, and pooled over the seeds: the paired difference (V2X-trained
   minus its ground-truth twin) of the success share and the collision share over the evaluation seeds (t
