@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import io
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +35,19 @@ MATPLOTLIB_MISSING = (
     "matplotlib is not installed; figures need the plot extra: pip install -c constraints.txt '.[plot]' "
     "(rampmerge[plot]), or make setup"
 )
+
+
+def distinct_names(
+    flag: str, text: str, allowed: Iterable[str], required: Iterable[str] = (), note: str = ""
+) -> list[str]:
+    """The comma-separated names of a command-line value, each one of ``allowed``, none twice and every one of
+    ``required`` present; otherwise a :class:`FigureError` whose line names ``flag``, the value and the allowed
+    names (``note`` appended to them)."""
+    names, allowed = text.split(","), list(allowed)
+    wrong = any(n not in allowed for n in names) or len(set(names)) < len(names)
+    if wrong or any(r not in names for r in required):
+        raise FigureError(f"{flag}: {text} is invalid; allowed: distinct names of {', '.join(allowed)}{note}")
+    return names
 
 
 def fail(message: str) -> int:

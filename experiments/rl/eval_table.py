@@ -38,7 +38,7 @@ import numpy as np
 import pandas as pd
 
 from rampmerge.errors import RampmergeError
-from rampmerge.figures import fail, figure_parser
+from rampmerge.figures import distinct_names, fail, figure_parser
 
 FIRST_SEED = 7_000_000
 FULL_SEEDS = 1000
@@ -212,11 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [name for name in only if name not in names]
     if unknown:
         return fail(f"--only: {','.join(unknown)} is invalid; allowed: {', '.join(names)}")
-    conditions = args.beliefs.split(",")
-    if any(c not in BELIEFS for c in conditions) or len(set(conditions)) < len(conditions):
-        return fail(f"--beliefs: {args.beliefs} is invalid; allowed: distinct names of {', '.join(BELIEFS)}")
     try:
-        return run(args, n, only, conditions)
+        return run(args, n, only, distinct_names("--beliefs", args.beliefs, BELIEFS))
     except RampmergeError as exc:
         return fail(str(exc))
 

@@ -41,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from rampmerge.errors import RampmergeError
-from rampmerge.figures import fail, figure_parser
+from rampmerge.figures import FigureError, distinct_names, fail, figure_parser
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -218,6 +218,23 @@ def markdown(policies: pd.DataFrame, twins: pd.DataFrame, args, beliefs: str = E
     return "\n".join(lines) + "\n"
 
 
+def check_arguments(args) -> None:
+    """Check and resolve the parsed arguments in place (names to lists, defaults); a bad one is a FigureError."""
+    args.seeds = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick else FULL_SEEDS)
+    args.kinds = distinct_names("--kinds", args.kinds, KINDS)
+    twin = f", with {TRUTH} (the twin)"
+    args.conditions = distinct_names("--conditions", args.conditions, CONDITIONS, required=(TRUTH,), note=twin)
+    text = args.train_seeds or ("0" if args.quick else "0,1,2")
+    if not all(part.isdigit() for part in text.split(",")):
+        raise FigureError(f"--train-seeds: {text} is invalid; allowed: comma-separated integers >= 0")
+    args.train_seeds = [int(p) for p in text.split(",")]
+    if args.seeds < 1:
+        raise FigureError(f"--seeds: {args.seeds} is invalid; allowed: >= 1")
+    if args.jobs < 1:
+        raise FigureError(f"--jobs: {args.jobs} is invalid; allowed: >= 1")
+    args.eval_beliefs = distinct_names("--eval-beliefs", args.eval_beliefs, BELIEFS)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = figure_parser(__doc__)
     parser.add_argument("--out", default="results/v2x-training", help="output folder")
@@ -237,26 +254,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=2, help="evaluation worker processes (default 2)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    args.seeds = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick else FULL_SEEDS)
-    kinds, conditions = args.kinds.split(","), args.conditions.split(",")
-    if any(k not in KINDS for k in kinds) or len(set(kinds)) < len(kinds):
-        return fail(f"--kinds: {args.kinds} is invalid; allowed: distinct names of {', '.join(KINDS)}")
-    distinct = len(set(conditions)) == len(conditions)
-    if any(c not in CONDITIONS for c in conditions) or not distinct or TRUTH not in conditions:
-        return fail(f"--conditions: {args.conditions} is invalid; allowed: distinct names of {', '.join(CONDITIONS)}, "
-                    f"with {TRUTH} (the twin)")  # fmt: skip
-    text = args.train_seeds or ("0" if args.quick else "0,1,2")
-    if not all(part.isdigit() for part in text.split(",")):
-        return fail(f"--train-seeds: {text} is invalid; allowed: comma-separated integers >= 0")
-    if args.seeds < 1:
-        return fail(f"--seeds: {args.seeds} is invalid; allowed: >= 1")
-    if args.jobs < 1:
-        return fail(f"--jobs: {args.jobs} is invalid; allowed: >= 1")
-    evals = args.eval_beliefs.split(",")
-    if any(e not in BELIEFS for e in evals) or len(set(evals)) < len(evals):
-        return fail(f"--eval-beliefs: {args.eval_beliefs} is invalid; allowed: distinct names of {', '.join(BELIEFS)}")
-    args.eval_beliefs = evals
-    args.kinds, args.conditions, args.train_seeds = kinds, conditions, [int(p) for p in text.split(",")]
+    try:
+        check_arguments(args)
+    except FigureError as exc:
+        return fail(str(exc))
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)
