@@ -245,6 +245,9 @@ MAX_VEHICLES_PER_RUN = 10_000
 #: at 2000 vehicles and 2.4 GB at 4000. The paper's scenario has ~15 vehicles and 0-40 interferers.
 MAX_V2X_VEHICLES_PER_RUN = 2_000
 
+#: The most scripted interferers of a run (``beliefs.interferers``), well within :data:`MAX_V2X_VEHICLES_PER_RUN`.
+MAX_INTERFERERS = 500
+
 
 def check_inflow_count(traffic: TrafficConfig, duration_s: float, limit: int = MAX_VEHICLES_PER_RUN) -> None:
     """Refuse an inflow run whose expected arrivals exceed ``limit`` (the rate is bounded by lane capacity
@@ -451,7 +454,9 @@ class BeliefConfig:
         check_belief_mode(self.mode)
         require(1 <= self.control_period_ms <= 1000, "beliefs.control_period_ms", self.control_period_ms, "1 .. 1000")
         require(0 <= self.warmup_s <= 60, "beliefs.warmup_s", self.warmup_s, "0 .. 60")
-        require(0 <= self.interferers <= 500, "beliefs.interferers", self.interferers, "0 .. 500")
+        require(
+            0 <= self.interferers <= MAX_INTERFERERS, "beliefs.interferers", self.interferers, f"0 .. {MAX_INTERFERERS}"
+        )
         # Interferers are road vehicles: 70 m/s (252 km/h) is the bound of every speed in the config.
         require(
             self.interferer_speed_max_mps <= 70.0,

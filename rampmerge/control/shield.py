@@ -341,9 +341,9 @@ def predicted_run_m(
     vehicles ahead of the ego with ``cfg.leader_decel_mps2`` > 0, v t' - b t'^2 / 2 with t' = min(t, v / b)
     (braking to a stop). "Ahead": body centre ahead, in x, of the ego's at the path's first step (0.1 s from
     now). Never more than v t, so :func:`reachable`'s bound still holds."""
-    v = np.maximum(np.asarray(others.speed_mps, dtype=np.float64), 0.0)
     if cfg.leader_decel_mps2 <= 0:
-        return v * t
+        return others.speed_mps * t
+    v = np.maximum(np.asarray(others.speed_mps, dtype=np.float64), 0.0)
     b = cfg.leader_decel_mps2
     ego_cx, _ = bicycle.body_centre_from_rear_axle(
         float(path.x_m[0]), float(path.y_m[0]), float(path.heading_rad[0]), bike.wheelbase_m

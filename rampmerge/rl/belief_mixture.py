@@ -16,13 +16,12 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from rampmerge.config import ExperimentConfig
+from rampmerge.config import MAX_INTERFERERS, ExperimentConfig
 from rampmerge.errors import ConfigError
 from rampmerge.seeding import belief_mixture_rng
 from rampmerge.v2x.config import SCHEMES
 
 PERFECT = "perfect"
-MAX_INTERFERERS = 500  # beliefs.interferers' bound (rampmerge.config.BeliefConfig)
 
 PAPER_MIXTURE: tuple[str, ...] = (
     PERFECT,
