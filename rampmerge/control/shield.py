@@ -110,15 +110,23 @@ def predicted_conflict(
         return False
     ox, oy, ov, ophi = others.x_m[near], others.y_m[near], others.speed_mps[near], others.heading_rad[near]
     steps = max(1, round(cfg.horizon_s / bike.step_s))
-    state = ego
-    for k in range(1, steps + 1):
+    # The ego's rollout first (bicycle.step, as the loop drives it), then every step's boxes at once. Two
+    # L x W boxes can overlap only when their centres are within one diagonal (each corner is half a diagonal
+    # from its centre), so SAT runs on those pairs alone: the verdict is the step-by-step check's (a test
+    # compares them), at a fraction of the cost (the shield had made an evaluation ~3x slower).
+    state, poses = ego, np.empty((steps, 3))
+    for k in range(steps):
         state = bicycle.step(state, accel_mps2, steer_rad, bike)
-        cx, cy = bicycle.body_centre_from_rear_axle(state.x_m, state.y_m, state.heading_rad, bike.wheelbase_m)
-        ego_box = collision.box_corners(cx, cy, state.heading_rad, bike.length_m, bike.width_m)[0]
-        t = k * bike.step_s
-        px, py = ox + ov * np.cos(ophi) * t, oy + ov * np.sin(ophi) * t
-        qx, qy = bicycle.body_centre_from_rear_axle(px, py, ophi, bike.wheelbase_m)
-        boxes = collision.box_corners(qx, qy, ophi, bike.length_m, bike.width_m)
+        poses[k] = state.x_m[0], state.y_m[0], state.heading_rad[0]
+    cx, cy = bicycle.body_centre_from_rear_axle(poses[:, 0], poses[:, 1], poses[:, 2], bike.wheelbase_m)
+    t = (np.arange(steps) + 1.0)[:, None] * bike.step_s
+    px, py = ox + ov * np.cos(ophi) * t, oy + ov * np.sin(ophi) * t  # (steps, n): constant velocity
+    qx, qy = bicycle.body_centre_from_rear_axle(px, py, ophi, bike.wheelbase_m)
+    close = np.hypot(qx - cx[:, None], qy - cy[:, None]) <= math.hypot(bike.length_m, bike.width_m)
+    for k in np.flatnonzero(close.any(axis=1)):
+        ego_box = collision.box_corners(cx[k], cy[k], poses[k, 2], bike.length_m, bike.width_m)
+        j = close[k]
+        boxes = collision.box_corners(qx[k, j], qy[k, j], ophi[j], bike.length_m, bike.width_m)
         if collision.vehicles_collide(ego_box, boxes).any():
             return True
     return False

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from rampmerge.control import bicycle
+from rampmerge.control import bicycle, collision
 from rampmerge.control.mdp import Kinematics
 from rampmerge.control.shield import ShieldConfig, hold_lane_steer_rad, predicted_conflict
 
@@ -75,3 +78,47 @@ def test_shield_prevents_the_side_by_side_collision_in_the_loop(default_net, def
         # violation the shield does not guard against)
         assert violations == [("ramp.0", "road_edge")] and result.collisions == []
         assert result.merge_shielded_steps["ramp.0"] > 0
+
+
+def _conflict_step_by_step(ego_state, accel, steer, others, bike, cfg) -> bool:
+    """The check as first written: each step's ego box against every near vehicle's (SAT, no pre-filter)."""
+    if len(others) == 0:
+        return False
+    near = np.hypot(others.x_m - ego_state.x_m[0], others.y_m - ego_state.y_m[0]) <= cfg.range_m
+    if not near.any():
+        return False
+    ox, oy, ov, ophi = others.x_m[near], others.y_m[near], others.speed_mps[near], others.heading_rad[near]
+    state = ego_state
+    for k in range(1, max(1, round(cfg.horizon_s / bike.step_s)) + 1):
+        state = bicycle.step(state, accel, steer, bike)
+        cx, cy = bicycle.body_centre_from_rear_axle(state.x_m, state.y_m, state.heading_rad, bike.wheelbase_m)
+        ego_box = collision.box_corners(cx, cy, state.heading_rad, bike.length_m, bike.width_m)[0]
+        t = k * bike.step_s
+        px, py = ox + ov * np.cos(ophi) * t, oy + ov * np.sin(ophi) * t
+        qx, qy = bicycle.body_centre_from_rear_axle(px, py, ophi, bike.wheelbase_m)
+        if collision.vehicles_collide(ego_box, collision.box_corners(qx, qy, ophi, bike.length_m, bike.width_m)).any():
+            return True
+    return False
+
+
+_other = st.tuples(st.floats(-30.0, 30.0), st.floats(-6.0, 2.0), st.floats(0.0, 30.0), st.floats(-0.3, 0.3))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.floats(-6.0, 0.0),
+    st.floats(0.0, 30.0),
+    st.floats(-0.2, 0.2),
+    st.floats(-3.0, 3.0),
+    st.floats(-0.3, 0.3),
+    st.lists(_other, max_size=6),
+    st.sampled_from([0.3, 1.0, 2.0]),
+)
+def test_the_pre_filtered_check_gives_the_step_by_step_verdict(y, v, phi, accel, steer, others, horizon):
+    # the pre-filter (centres within one diagonal) is necessary for an overlap, so it never changes a verdict
+    e = bicycle.BicycleState.of(-100.0, y, v, phi, 0.0)
+    columns = [[-100.0 + o[0] for o in others], *([o[i] for o in others] for i in (1, 2, 3))]
+    kin = Kinematics.of(*columns)
+    cfg = ShieldConfig(horizon_s=horizon)
+    verdict = predicted_conflict(e, accel, steer, kin, BIKE, cfg)
+    assert verdict == _conflict_step_by_step(e, accel, steer, kin, BIKE, cfg)
