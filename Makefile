@@ -12,7 +12,7 @@ TORCH_INDEX_URL ?=
 PIP_INDEX_FLAGS = $(if $(TORCH_INDEX_URL),--extra-index-url $(TORCH_INDEX_URL))
 CORE_VENV := .venv-core
 
-.PHONY: setup check-core demo test lint format nets bench fig-aor fig-peor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training experiments demo-sweep train train-lateral train-smoke evaluate evaluate-lateral evaluate-v2x evaluate-shield evaluate-cacc-tp clean
+.PHONY: setup check-core demo test lint format nets bench fig-aor fig-peor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training train-seeds experiments demo-sweep train train-lateral train-full train-smoke evaluate evaluate-lateral evaluate-v2x evaluate-shield evaluate-cacc-tp clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -57,13 +57,14 @@ format: $(STAMP)
 nets: $(STAMP)  ## sumo_nets/ramp.{nod,edg,con,net}.xml from the default geometry
 	$(BIN)/rampmerge nets --out sumo_nets --name ramp
 
-bench: $(STAMP)  ## loop vs bare SUMO, the V2X MAC speed, evaluate on the sweep executor vs the old pool, training on V2X vs ground truth, env workers on Ray vs local
+bench: $(STAMP)  ## loop vs bare SUMO, the V2X MAC speed, evaluate on the sweep executor vs the old pool, training on V2X vs ground truth, env workers on Ray vs local, shielded vs unshielded evaluation episodes
 	$(BIN)/python experiments/bench/bench_loop.py --coupled $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_v2x.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_evaluate.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_train.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_v2x_training.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_ray.py $(if $(QUICK),--quick)
+	$(BIN)/python experiments/bench/bench_shield.py $(if $(QUICK),--quick)
 
 FIG_AOR_DIR = results/fig-aor-peor$(if $(QUICK),-quick)
 fig-aor: $(STAMP)  ## AOR and PEOR (one set of runs), SB-SPS vs both ESB-SPS readings, 0/20/40 interferers -> results/fig-aor-peor/
@@ -106,9 +107,12 @@ eval-table-v2x: $(STAMP)  ## the evaluation table under ground truth and V2X bel
 v2x-training: $(STAMP)  ## issue 14: fine-tune both shipped policies on ground truth, on ESB-SPS beliefs (20 interferers) and on the belief mixture, 3 seeds each; each alone under V2X and under ground truth on 100 seeds from 7 000 000 -> results/v2x-training/ (QUICK=1: 1 short iteration, 2 seeds)
 	$(BIN)/python experiments/rl/v2x_training.py --quiet --eval-beliefs v2x-enhanced,truth --out results/v2x-training$(if $(QUICK),-quick) $(if $(QUICK),--quick)
 
+train-seeds: $(STAMP)  ## issue 11: every policy variant (lateral, its level-start / observation / comfort ablations, full on the net-off loop) on training seeds 0,1,2, each alone on 100 tuning seeds from 2 000 000 beside CACC-TP, and the rule that picks the shipped seed -> results/train-seeds/ (QUICK=1: 3 variants, 2 seeds, 1 short iteration)
+	$(BIN)/python experiments/rl/train_seeds.py --quiet --out results/train-seeds$(if $(QUICK),-quick) $(if $(QUICK),--quick)
+
 # Every paper experiment. The full fig-training trains 3 seeds (~1.5 h); QUICK=1 runs everything reduced with the
 # shipped policy in a few minutes (CI runs it).
-experiments: demo-sweep fig-aor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training  ## every paper experiment
+experiments: demo-sweep fig-aor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training train-seeds  ## every paper experiment
 
 demo-sweep: $(STAMP)  ## density x seeds sweep of the episode runner -> results/demo_sweep[_quick]/
 	$(BIN)/rampmerge sweep experiments/demo_sweep$(if $(QUICK),_quick).toml --out results/demo_sweep$(if $(QUICK),_quick) $(SWEEP_FLAGS)
@@ -118,6 +122,9 @@ train: $(STAMP)  ## PPO on SUMO with the default budget -> runs/ppo_budget/ (pro
 
 train-lateral: $(STAMP)  ## the lateral policy (PPO steers, CACC keeps a; experiments/rl/train_lateral.toml) -> runs/ppo_lateral/ (resumable)
 	$(BIN)/rampmerge train --config experiments/rl/train_lateral.toml --out runs/ppo_lateral
+
+train-full: $(STAMP)  ## the full (a, delta) policy retrained on the corrected, net-off loop (experiments/rl/train_full.toml) -> runs/ppo_full/ (resumable)
+	$(BIN)/rampmerge train --config experiments/rl/train_full.toml --out runs/ppo_full
 
 train-smoke: $(STAMP)  ## 2 short PPO iterations on SUMO -> runs/ppo_smoke/ (~30 s)
 	$(BIN)/rampmerge train --config experiments/rl/train_smoke.toml --out runs/ppo_smoke

@@ -1,0 +1,143 @@
+"""experiments/rl/train_seeds.py: an ablation differs from its base in the named keys only, the pick follows the
+stated rule, and the training and ablation columns are computed as stated (hand-made cases)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments" / "rl"))
+
+import train_seeds
+
+
+def _flatten(mapping: dict, prefix: str = "") -> dict:
+    out = {}
+    for key, value in mapping.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+@pytest.mark.parametrize("variant", [v for v, spec in train_seeds.VARIANTS.items() if spec.base])
+def test_an_ablation_changes_only_its_named_keys(variant):
+    spec = train_seeds.VARIANTS[variant]
+    mine = _flatten(train_seeds.training_mapping(variant, 2, False))
+    base = _flatten(train_seeds.training_mapping(spec.base, 2, False))
+    changed = {k for k in mine.keys() | base.keys() if mine.get(k) != base.get(k)}
+    assert changed == {k for k, _ in spec.changes}
+    assert all(mine[k] == v for k, v in spec.changes)
+    assert mine["ppo.seed"] == base["ppo.seed"] == 2
+
+
+def test_every_variant_is_a_valid_training_config():
+    pytest.importorskip("torch")
+    from rampmerge.config_io import from_mapping
+    from rampmerge.rl.train_sumo import TrainConfig
+
+    for variant in train_seeds.VARIANTS:
+        cfg = from_mapping(TrainConfig, train_seeds.training_mapping(variant, 1, False))
+        assert cfg.ppo.seed == 1 and cfg.scenario.sim.safety_net is False
+    full = from_mapping(TrainConfig, train_seeds.training_mapping("full", 0, False))
+    assert full.scenario.merge.lateral_only is False and full.env.observation == "extended"
+    lateral = from_mapping(TrainConfig, train_seeds.training_mapping("lateral", 0, False))
+    assert lateral.scenario.merge.lateral_only is True
+    paper = from_mapping(TrainConfig, train_seeds.training_mapping("lateral-paper-obs", 0, False))
+    assert paper.env.observation == "paper" and paper.env.level_start_share == 0.5
+
+
+def test_the_pick_is_success_then_collisions_then_objective_then_seed():
+    rows = pd.DataFrame(
+        {
+            "train_seed": [0, 1, 2, 3],
+            "success_rate": [0.99, 1.0, 1.0, 1.0],
+            "collision_rate": [0.0, 0.0, 0.0, 0.0],
+            "objective_per_vehicle": [100.0, 160.0, 150.0, 150.0],
+        }
+    )
+    assert rows.loc[train_seeds.pick(rows), "train_seed"] == 2  # seed 3 ties on all three: the lower seed
+    rows.loc[2, "collision_rate"] = 0.001  # seed 2 collides: seed 3 has the same objective and none
+    assert rows.loc[train_seeds.pick(rows), "train_seed"] == 3
+
+
+def test_training_summary_by_hand():
+    success = [0.0] * 5 + [1.0] * 14 + [0.5]  # 20 iterations
+    progress = pd.DataFrame({"success_rate": success, "wall_s": [6.0] * 20, "level_start_share": [0.5, 0.7] * 10})
+    got = train_seeds.training_summary(progress)
+    assert got["iterations"] == 20 and got["train_wall_s"] == 120.0
+    assert got["train_success_last10"] == pytest.approx(0.95)
+    # windows of 10: iterations 5..14 hold one 0 (0.9); 6..15 are all 1 (the first to reach 0.95 ends at 15)
+    assert got["first_iteration_success_095"] == 15
+    assert got["train_level_start_share"] == pytest.approx(0.6)
+
+
+def _seeds(success, collision, yaw, objective, vehicles=4) -> pd.DataFrame:
+    df = pd.DataFrame(
+        {
+            "seed": range(len(success)),
+            "success": success,
+            "collision": collision,
+            "objective_sum_abs_yaw_rate": yaw,
+            "objective_total": objective,
+            "merging_vehicles": vehicles,
+        }
+    )
+    return train_seeds.per_seed(df.to_dict("records"))
+
+
+def test_ablation_rows_pool_the_training_seeds_paired_by_evaluation_seed():
+    results = {
+        ("lateral", 0): ({}, _seeds([4, 4], [0, 0], [4.0, 8.0], [400.0, 400.0])),
+        ("lateral", 1): ({}, _seeds([4, 3], [0, 1], [4.0, 4.0], [400.0, 800.0])),
+        ("lateral-smooth", 0): ({}, _seeds([4, 4], [0, 0], [2.0, 4.0], [400.0, 400.0])),
+        ("lateral-smooth", 1): ({}, _seeds([4, 4], [0, 0], [2.0, 2.0], [400.0, 400.0])),
+        ("lateral-paper-obs", 2): ({}, _seeds([4, 4], [0, 0], [2.0, 4.0], [400.0, 400.0])),  # no base seed 2
+        ("cacc-tp", -1): ({}, _seeds([4, 4], [0, 0], [1.0, 1.0], [400.0, 400.0])),
+    }
+    rows = train_seeds.ablation_rows(results)
+    assert list(rows.ablation) == ["lateral-smooth"]  # paper-obs has no base seed to pair with
+    r = rows.iloc[0]
+    assert r.train_seeds == "0,1" and r.paired == 4
+    # per-vehicle differences: success 0, 0, 0, +0.25; yaw -0.5, -1, -0.5, -0.5; objective 0, 0, 0, -100
+    assert r.success_share_diff == pytest.approx(0.0625)
+    assert r.collision_share_diff == pytest.approx(-0.0625)
+    assert r.yaw_per_vehicle_diff == pytest.approx(-0.625)
+    assert r.objective_per_vehicle_diff == pytest.approx(-25.0)
+    half = 0.125 / 2 * 3.182446305284263  # sd of (0, 0, 0, 0.25) is 0.125, over sqrt(4); t(0.975, 3)
+    assert r.success_share_ci_half == pytest.approx(half)
+
+
+def test_same_arrays_is_bit_for_bit(tmp_path):
+    a, b, c = tmp_path / "a.npz", tmp_path / "b.npz", tmp_path / "c.npz"
+    np.savez(a, w=np.array([1.0, 2.0]), v=np.array([3], dtype=np.int64))
+    np.savez(b, v=np.array([3], dtype=np.int64), w=np.array([1.0, 2.0]))
+    np.savez(c, w=np.array([1.0, np.nextafter(2.0, 3.0)]), v=np.array([3], dtype=np.int64))
+    assert train_seeds.same_arrays(a, b)
+    assert not train_seeds.same_arrays(a, c)
+    assert not train_seeds.same_arrays(a, tmp_path / "missing.npz")
+
+
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["--variants", "lateral,nope"], "--variants"),
+        (["--variants", "lateral,lateral"], "--variants"),
+        (["--train-seeds", "0,x"], "--train-seeds"),
+        (["--train-seeds", "1,1"], "--train-seeds"),
+        (["--seeds", "0"], "--seeds"),
+        (["--first-seed", "-1"], "--first-seed"),
+        (["--jobs", "0"], "--jobs"),
+    ],
+)
+def test_bad_arguments_are_one_line_and_write_nothing(tmp_path, capsys, argv, field):
+    out = tmp_path / "out"
+    assert train_seeds.main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {field}: ")
+    assert not out.exists()
