@@ -22,8 +22,12 @@ evaluated alone (no shield) under ground truth on the same tuning seeds (from 2 
 7 000 000 are the evaluation table's), into ``OUT/eval/<variant>-s<S>/`` and ``OUT/eval/cacc-tp/`` (``rampmerge
 evaluate`` folders, resumable).
 
-**The rule that picks the shipped policy of a variant**: the highest success rate on the tuning seeds, then the
-lower collision rate, then the lower objective per merging vehicle, then the lower seed.
+**The rule that picks the shipped policy of a variant**, fixed before any seed was evaluated: training seed 0
+(:data:`PREREGISTERED_SEED`, the seed of the variant's make target) ships, unless another seed succeeds more
+often on the tuning seeds with the paired 95% interval of the difference (per evaluation seed) above zero; then
+the best of those by success rate, then the lower collision rate, then the lower objective per merging vehicle,
+then the lower seed. Why not simply the best of three: with every seed at or near 1.000, the best of three by
+objective is a selection on noise, and the numbers reported for the shipped file would be biased upwards by it.
 ``variants.csv`` names the pick and whether the shipped file (``models/``) holds its arrays.
 
 Outputs in ``--out``:
@@ -90,6 +94,8 @@ FIRST_SEED = 2_000_000
 """The tuning seeds (issue 11: tune on seeds from 2 000 000, report once on 7 000 000 .. 7 000 999)."""
 FULL_SEEDS, QUICK_SEEDS = 100, 2
 BASELINE = "cacc-tp"
+PREREGISTERED_SEED = 0
+"""The seed a variant ships unless another is significantly better (the rule in the module docstring)."""
 WINDOW = 10
 """Iterations in the training-success window (the last ``WINDOW``; the first whose mean reaches 0.95)."""
 
@@ -200,6 +206,13 @@ def seed_rows(out: Path, results: dict) -> pd.DataFrame:
         for key, name in (("objective_per_vehicle", "objective"), ("yaw_per_vehicle", "yaw")):
             mean, half, _ = paired(_share(seeds, key), _share(base, key))
             row[f"{name}_diff_vs_cacc_tp"], row[f"{name}_diff_vs_cacc_tp_ci_half"] = mean, half
+        reference = results.get((variant, PREREGISTERED_SEED))
+        mean, half = (
+            (math.nan, math.nan)
+            if reference is None
+            else paired(seeds["success_share"], reference[1]["success_share"])[:2]
+        )
+        row["success_diff_vs_seed0"], row["success_diff_vs_seed0_ci_half"] = mean, half
         rows.append(row)
     table = pd.DataFrame(rows)
     table["picked"] = False
@@ -210,7 +223,12 @@ def seed_rows(out: Path, results: dict) -> pd.DataFrame:
 
 def pick(rows: pd.DataFrame):
     """The index of the shipped policy among one variant's rows (the module docstring's rule)."""
-    order = rows.assign(neg_success=-rows["success_rate"]).sort_values(
+    better = rows["success_diff_vs_seed0"] - rows["success_diff_vs_seed0_ci_half"] > 0
+    preregistered = rows.index[rows["train_seed"] == PREREGISTERED_SEED]
+    candidates = rows[better] if len(preregistered) and better.any() else rows
+    if len(preregistered) and not better.any():
+        return preregistered[0]
+    order = candidates.assign(neg_success=-candidates["success_rate"]).sort_values(
         ["neg_success", "collision_rate", "objective_per_vehicle", "train_seed"], kind="stable"
     )
     return order.index[0]
@@ -280,7 +298,8 @@ def ablation_rows(results: dict) -> pd.DataFrame:
 def markdown(seeds: pd.DataFrame, variants: pd.DataFrame, ablations: pd.DataFrame, args) -> str:
     lines = [
         f"Tuning seeds {args.first_seed} .. {args.first_seed + args.seeds - 1}, ground truth, net off, each policy "
-        "alone; the pick: highest success, then fewer collisions, then the lower objective, then the lower seed.",
+        f"alone; the pick: seed {PREREGISTERED_SEED} unless another succeeds more often with the paired 95 % "
+        "interval above zero (then the best by success, collisions, objective, seed).",
         "",
         "| variant | seed | iterations | train min | train success (last 10) | first it. >= 0.95 | success | "
         "collision | road edge | timeout | objective / veh (vs CACC-TP) | yaw / veh (vs CACC-TP) | p95 \\|y\\| at O | "

@@ -3,6 +3,7 @@ stated rule, and the training and ablation columns are computed as stated (hand-
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -52,18 +53,33 @@ def test_every_variant_is_a_valid_training_config():
     assert paper.env.observation == "paper" and paper.env.level_start_share == 0.5
 
 
-def test_the_pick_is_success_then_collisions_then_objective_then_seed():
-    rows = pd.DataFrame(
+def _rows(success, collision, objective, diff_low):
+    """Rows of one variant: ``diff_low`` is the lower end of the paired success interval against seed 0."""
+    return pd.DataFrame(
         {
-            "train_seed": [0, 1, 2, 3],
-            "success_rate": [0.99, 1.0, 1.0, 1.0],
-            "collision_rate": [0.0, 0.0, 0.0, 0.0],
-            "objective_per_vehicle": [100.0, 160.0, 150.0, 150.0],
+            "train_seed": range(len(success)),
+            "success_rate": success,
+            "collision_rate": collision,
+            "objective_per_vehicle": objective,
+            "success_diff_vs_seed0": [0.0] + [0.01] * (len(success) - 1),
+            "success_diff_vs_seed0_ci_half": [0.0] + [0.01 - d for d in diff_low[1:]],
         }
     )
-    assert rows.loc[train_seeds.pick(rows), "train_seed"] == 2  # seed 3 ties on all three: the lower seed
-    rows.loc[2, "collision_rate"] = 0.001  # seed 2 collides: seed 3 has the same objective and none
+
+
+def test_seed_0_ships_unless_another_is_significantly_better():
+    # seeds 1-3 succeed more often, but no interval excludes zero: seed 0 ships (no selection on noise)
+    rows = _rows([0.99, 1.0, 1.0, 1.0], [0.0] * 4, [100.0, 160.0, 150.0, 150.0], [0.0, -0.001, 0.0, -0.002])
+    assert rows.loc[train_seeds.pick(rows), "train_seed"] == 0
+    # seeds 2 and 3 are significantly better: the better of those two by collisions, objective, then seed
+    rows = _rows([0.99, 1.0, 1.0, 1.0], [0.0] * 4, [100.0, 140.0, 150.0, 150.0], [0.0, -0.001, 0.002, 0.003])
+    assert rows.loc[train_seeds.pick(rows), "train_seed"] == 2  # seed 1 is cheaper but not significant
+    rows.loc[2, "collision_rate"] = 0.001
     assert rows.loc[train_seeds.pick(rows), "train_seed"] == 3
+    # without a seed 0 the best of the seeds run
+    rows = _rows([0.99, 1.0, 1.0], [0.0] * 3, [100.0, 160.0, 150.0], [0.0, 0.0, 0.0]).iloc[1:]
+    rows["success_diff_vs_seed0"] = rows["success_diff_vs_seed0_ci_half"] = math.nan
+    assert rows.loc[train_seeds.pick(rows), "train_seed"] == 2
 
 
 def test_training_summary_by_hand():
