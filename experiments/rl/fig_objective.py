@@ -4,7 +4,7 @@ the lateral RL policy vs CACC-TP.
     python experiments/rl/fig_objective.py --out results/fig-objective [--quick]
 
 Runs ``experiments/fig_objective.toml`` (fixed densities 15 / 20 / 28 / 35 / 40 veh/km, i.e. 3 / 4 / 6 / 7 / 8
-vehicles per road, x the three controllers x 10 held-out seeds, 40 s episodes; ``--quick``:
+vehicles per road, x the three controllers x 30 held-out seeds, 40 s episodes; ``--quick``:
 ``fig_objective_quick.toml``, 2 seeds of the four densities from 20 veh/km; resumable) into ``--out``, then writes
 there:
 - ``objective_runs.csv``: per run (controller, density, seed): the derived per-vehicle metrics below;
