@@ -555,6 +555,13 @@ class ExperimentConfig:
             self.merge.shield_backup_decel_mps2,
             f"<= vehicle.emergency_decel_mps2 ({self.vehicle.emergency_decel_mps2})",
         )
+        # a leader that brakes harder than any vehicle can is no prediction (the same cap, one source)
+        require(
+            self.merge.shield_leader_decel_mps2 <= self.vehicle.emergency_decel_mps2,
+            "merge.shield_leader_decel_mps2",
+            self.merge.shield_leader_decel_mps2,
+            f"0 .. vehicle.emergency_decel_mps2 ({self.vehicle.emergency_decel_mps2})",
+        )
         if self.net_file is not None and not Path(self.net_file).is_file():
             raise ConfigError("net_file", self.net_file, "an existing .net.xml file")
 

@@ -60,7 +60,8 @@ class MergeConfig:
     """Backup shield: the others' speed uncertainty for ``shield_aoi_inflation`` (m/s, >= 0)."""
     shield_leader_decel_mps2: float = 0.0
     """Backup shield: predict the vehicles ahead of the ego (body centre ahead in x) braking at this rate until
-    they stop, instead of at constant velocity (RSS's braking leader; m/s^2, 0 .. 9). 0: constant velocity."""
+    they stop, instead of at constant velocity (RSS's braking leader; m/s^2, 0 .. vehicle.emergency_decel_mps2).
+    0: constant velocity."""
     wheelbase_m: float = 4.5
     """Bicycle-model wheelbase L (m; paper: the vehicle length 4.5 m); must be <= vehicle.length_m."""
     steering_law: SteeringLawName = "tan"
@@ -123,10 +124,10 @@ class MergeConfig:
             ">= 0",
         )
         require(
-            0.0 <= self.shield_leader_decel_mps2 <= 9.0,
+            0.0 <= self.shield_leader_decel_mps2 <= 12.0,
             "merge.shield_leader_decel_mps2",
             self.shield_leader_decel_mps2,
-            "0 .. 9 (the vehicles' emergency deceleration)",
+            "0 .. 12.0 (tyre friction)",
         )
         require(self.controller != "rl" or self.policy != "", "merge.policy", self.policy, "a .npz path for rl")
         require(self.near_distance_m > 0, "merge.near_distance_m", self.near_distance_m, "> 0")

@@ -306,7 +306,8 @@ def test_kinematics_age_defaults_to_zero_and_follows_subsets():
         ("shield_backup_decel_mps2", 10.0, "merge.shield_backup_decel_mps2"),  # > vehicle.emergency_decel_mps2 9
         ("shield_speed_uncertainty_mps", -1.0, "merge.shield_speed_uncertainty_mps"),
         ("shield_leader_decel_mps2", -1.0, "merge.shield_leader_decel_mps2"),
-        ("shield_leader_decel_mps2", 9.5, "merge.shield_leader_decel_mps2"),
+        ("shield_leader_decel_mps2", 9.5, "merge.shield_leader_decel_mps2"),  # > vehicle.emergency_decel_mps2 9
+        ("shield_leader_decel_mps2", 12.5, "merge.shield_leader_decel_mps2"),
         ("shield_aoi_inflation", "yes", "merge.shield_aoi_inflation"),
         ("shield", "rss", "merge.shield"),
     ],
@@ -328,6 +329,10 @@ def test_defaults_and_direct_construction_are_checked():
     # a softer vehicle lowers the cap
     with pytest.raises(ConfigError, match=r"vehicle\.emergency_decel_mps2"):
         config_from_dict({"merge": {"shield_backup_decel_mps2": 6.0}, "vehicle": {"emergency_decel_mps2": 5.0}})
+    with pytest.raises(ConfigError, match=r"merge\.shield_leader_decel_mps2.*vehicle\.emergency_decel_mps2 \(5\.0\)"):
+        config_from_dict({"merge": {"shield_leader_decel_mps2": 6.0}, "vehicle": {"emergency_decel_mps2": 5.0}})
+    harder = {"merge": {"shield_leader_decel_mps2": 10.0}, "vehicle": {"emergency_decel_mps2": 11.0}}
+    assert config_from_dict(harder).merge.shield_leader_decel_mps2 == 10.0
 
 
 # -- integration ---------------------------------------------------------------------------------------------------
