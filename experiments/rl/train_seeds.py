@@ -12,6 +12,8 @@ Variants (:data:`VARIANTS`): a training file and the keys an ablation changes in
 * ``lateral-smooth``: the same with ten times the steering-rate weight (``k_steer_rate`` 0.1 -> 1) and five times
   the lateral-jerk weight (0.1 -> 0.5): does a costlier steering rate stop the lateral policy's oscillation
   around the lane centre?
+* ``lateral-yaw``: the same with the yaw-rate term (``k_yaw_rate = 0.5`` per 0.05 rad/s): the objective's yaw-rate
+  share as a cost, where the smooth variant only prices changes of the steering;
 * ``full``: ``experiments/rl/train_full.toml`` (``make train-full``): the full (a, delta) policy on the corrected,
   net-off loop with the lateral policy's additions.
 
@@ -43,7 +45,7 @@ Outputs in ``--out``:
   evaluation seed (t interval): success share, collision share, objective and yaw share per vehicle;
 * ``train_seeds.md``: the three tables.
 
-Full (``make train-seeds``): every variant on seeds 0, 1, 2 (15 trainings of 20-40 min on 2 cores), 100 tuning
+Full (``make train-seeds``): every variant on seeds 0, 1, 2 (18 trainings of 20-40 min on 2 cores), 100 tuning
 seeds. Quick (``--quick``, CI): ``lateral``, ``lateral-no-level-start`` and ``full`` on seeds 0 and 1, 1
 iteration of 200 transitions, 2 evaluation seeds.
 """
@@ -87,6 +89,7 @@ VARIANTS = {
     "lateral-smooth": Variant(
         LATERAL, (("env.reward.k_steer_rate", 1.0), ("env.reward.k_lat_jerk", 0.5)), base="lateral"
     ),
+    "lateral-yaw": Variant(LATERAL, (("env.reward.k_yaw_rate", 0.5),), base="lateral"),
     "full": Variant(HERE / "train_full.toml"),
 }
 QUICK_VARIANTS = "lateral,lateral-no-level-start,full"

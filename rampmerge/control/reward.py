@@ -52,6 +52,9 @@ paper's; docs/rl.md):
   over the step (m/s^3), j_scale = ``lateral_jerk_scale_mps3``;
 * ``comfort_steer_rate`` = -k_steer_rate |d delta / dt| / rate_scale per step (rate_scale =
   ``steer_rate_scale_deg_per_s``);
+* ``comfort_yaw_rate`` = -k_yaw_rate |dPhi / dt| / yaw_scale per step (yaw_scale = ``yaw_rate_scale_radps``):
+  the yaw-rate share of the paper's objective, which ``k_theta2`` |Phi - Phi'| (7 per rad of heading change in a
+  step) barely weighs: a policy that oscillates 0.1-0.3 m around the lane centre pays ~2 of a success's 150 for it;
 * ``success_offset_at_o`` = -k_offset_at_o |y_r| and ``success_heading_at_o`` = -k_heading_at_o |Phi| at
   success, beside the paper's k3, k4 (10 per m and per rad: 0.8 m off the lane centre costs 8 of 150, so
   lane keeping at O hardly counts in the paper's reward; these let it count).
@@ -137,13 +140,23 @@ class RewardConfig:
     """Optional (not the paper): weight of |d delta / dt| / ``steer_rate_scale_deg_per_s`` per step; 0 = off."""
     steer_rate_scale_deg_per_s: float = 10.0
     """Steering rate that costs ``k_steer_rate`` per step (deg/s)."""
+    k_yaw_rate: float = 0.0
+    """Optional (not the paper): weight of |dPhi / dt| / ``yaw_rate_scale_radps`` per step; 0 = off."""
+    yaw_rate_scale_radps: float = 0.05
+    """Yaw rate that costs ``k_yaw_rate`` per step (rad/s; a smooth merge's peak is ~0.1)."""
     k_offset_at_o: float = 0.0
     """Optional (not the paper): weight on |y_r| at O (1/m), beside k3; 0 = off."""
     k_heading_at_o: float = 0.0
     """Optional (not the paper): weight on |Phi| at O (1/rad), beside k4; 0 = off."""
 
     def __post_init__(self) -> None:
-        for name in ("k_d", "headway_s", "lateral_jerk_scale_mps3", "steer_rate_scale_deg_per_s"):
+        for name in (
+            "k_d",
+            "headway_s",
+            "lateral_jerk_scale_mps3",
+            "steer_rate_scale_deg_per_s",
+            "yaw_rate_scale_radps",
+        ):
             require(getattr(self, name) > 0, f"reward.{name}", getattr(self, name), "> 0")
         for name in (
             "failure_const",
@@ -163,6 +176,7 @@ class RewardConfig:
             "k_other_velocity",
             "k_lat_jerk",
             "k_steer_rate",
+            "k_yaw_rate",
             "k_offset_at_o",
             "k_heading_at_o",
         ):
@@ -283,11 +297,13 @@ def running_terms(
     limits: ActionLimits = ActionLimits(),
     lateral_jerk_mps3: float = 0.0,
     steer_rate_rad_per_s: float = 0.0,
+    yaw_rate_radps: float = 0.0,
 ) -> Terms:
     """r3 = r_ego + r_other for one vehicle and step, as weighted named terms (their sum is ``total``).
 
     ``geo`` is the scenario's ramp; the reward reads its L_m, L_a (reading 4) and R_w (R_Y).
-    ``lateral_jerk_mps3`` and ``steer_rate_rad_per_s`` (the step's) feed the optional comfort terms."""
+    ``lateral_jerk_mps3``, ``steer_rate_rad_per_s`` and ``yaw_rate_radps`` (the step's) feed the optional comfort
+    terms."""
     scale = _x_scale_m(cfg, geo)
     x_frac = min(abs(x_m / scale), 1.0)
     sign = -1.0 if cfg.ego_sign == "costs" else 1.0  # reading 1
@@ -328,4 +344,6 @@ def running_terms(
     if cfg.k_steer_rate > 0:
         rate_deg = math.degrees(abs(steer_rate_rad_per_s))
         terms["comfort_steer_rate"] = -cfg.k_steer_rate * rate_deg / cfg.steer_rate_scale_deg_per_s
+    if cfg.k_yaw_rate > 0:
+        terms["comfort_yaw_rate"] = -cfg.k_yaw_rate * abs(yaw_rate_radps) / cfg.yaw_rate_scale_radps
     return _total(terms)

@@ -110,12 +110,15 @@ def training_scenario(config: ExperimentConfig) -> ExperimentConfig:
 
 
 def _comfort_rates(mv: MergeVehicle, step_s: float) -> dict[str, float]:
-    """The step's lateral jerk and steering rate of a vehicle (0 at its first step), for the comfort terms."""
+    """The step's lateral jerk and steering rate of a vehicle (0 at its first step) and its yaw rate over the
+    step just driven (the heading before it is ``prev_heading_rad``), for the comfort terms."""
+    yaw_rate = (float(mv.state.heading_rad[0]) - mv.prev_heading_rad) / step_s
     if len(mv.steers) < 2:
-        return {"lateral_jerk_mps3": 0.0, "steer_rate_rad_per_s": 0.0}
+        return {"lateral_jerk_mps3": 0.0, "steer_rate_rad_per_s": 0.0, "yaw_rate_radps": yaw_rate}
     return {
         "lateral_jerk_mps3": (mv.lateral_accels[-1] - mv.lateral_accels[-2]) / step_s,
         "steer_rate_rad_per_s": (mv.steers[-1] - mv.steers[-2]) / step_s,
+        "yaw_rate_radps": yaw_rate,
     }
 
 

@@ -157,14 +157,15 @@ def test_optional_comfort_and_lane_keeping_terms_appear_only_with_a_weight():
     kwargs = dict(
         x_m=-100.0, y_rear_m=-2.0, y_front_m=-1.8, speed_mps=20.0, heading_rad=0.05, prev_heading_rad=0.04,
         accel_mps2=0.5, steer_rad=0.01, leader=None, follower=None, geo=RampGeometry(),
-        lateral_jerk_mps3=-5.0, steer_rate_rad_per_s=_math.radians(20.0),
+        lateral_jerk_mps3=-5.0, steer_rate_rad_per_s=_math.radians(20.0), yaw_rate_radps=-0.02,
     )  # fmt: skip
     plain = running_terms(cfg=RewardConfig(), **kwargs)
-    assert "comfort_lateral_jerk" not in plain and "comfort_steer_rate" not in plain
-    weighted = running_terms(cfg=RewardConfig(k_lat_jerk=0.2, k_steer_rate=0.1), **kwargs)
+    assert not any(k.startswith("comfort_") for k in plain)
+    weighted = running_terms(cfg=RewardConfig(k_lat_jerk=0.2, k_steer_rate=0.1, k_yaw_rate=0.5), **kwargs)
     assert weighted["comfort_lateral_jerk"] == pytest.approx(-0.2 * 5.0 / 10.0)
     assert weighted["comfort_steer_rate"] == pytest.approx(-0.1 * 20.0 / 10.0)
-    assert weighted["total"] == pytest.approx(plain["total"] - 0.1 - 0.2)
+    assert weighted["comfort_yaw_rate"] == pytest.approx(-0.5 * 0.02 / 0.05)
+    assert weighted["total"] == pytest.approx(plain["total"] - 0.1 - 0.2 - 0.2)
     base = success_terms(0.4, -0.02, [0.1], [0.01], RewardConfig())
     assert "success_offset_at_o" not in base
     lane = success_terms(0.4, -0.02, [0.1], [0.01], RewardConfig(k_offset_at_o=50.0, k_heading_at_o=100.0))
