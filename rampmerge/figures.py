@@ -50,6 +50,15 @@ def distinct_names(
     return names
 
 
+def seed_list(flag: str, text: str) -> list[int]:
+    """The training seeds of a command-line value: distinct comma-separated integers >= 0; otherwise a
+    :class:`FigureError` whose line names ``flag`` and the value."""
+    parts = text.split(",")
+    if not all(p.strip().isdigit() for p in parts) or len({int(p) for p in parts}) < len(parts):
+        raise FigureError(f"{flag}: {text} is invalid; allowed: distinct comma-separated integers >= 0, e.g. 0,1,2")
+    return [int(p) for p in parts]
+
+
 def fail(message: str) -> int:
     """Print ``error: message`` to stderr; the exit code to return from ``main``."""
     print(f"error: {message}", file=sys.stderr)

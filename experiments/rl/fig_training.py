@@ -28,7 +28,7 @@ from pathlib import Path
 import pandas as pd
 from figlib import REPO
 
-from rampmerge.figures import FigureError, fail, figure_parser, pyplot, save_png
+from rampmerge.figures import FigureError, fail, figure_parser, pyplot, save_png, seed_list
 from rampmerge.sim.outputs import write_csv
 
 BUDGET = REPO / "experiments" / "rl" / "train_budget.toml"
@@ -39,13 +39,7 @@ PLOTTED = (("mean_episode_reward", "mean episode reward"), ("success_rate", "suc
 
 
 def parse_seeds(text: str) -> list[int]:
-    try:
-        seeds = [int(s) for s in text.split(",") if s.strip()]
-    except ValueError:
-        raise FigureError(f"--seeds: {text!r} is invalid; allowed: comma-separated integers, e.g. 0,1,2") from None
-    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
-        raise FigureError(f"--seeds: {text!r} is invalid; allowed: distinct non-negative integers, e.g. 0,1,2")
-    return seeds
+    return seed_list("--seeds", text)
 
 
 def train_seed(config: Path, out: Path, seed: int, iterations: int | None) -> int:

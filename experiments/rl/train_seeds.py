@@ -62,7 +62,7 @@ import numpy as np
 import pandas as pd
 
 from rampmerge.errors import RampmergeError
-from rampmerge.figures import FigureError, distinct_names, fail, figure_parser
+from rampmerge.figures import FigureError, distinct_names, fail, figure_parser, seed_list
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -352,11 +352,7 @@ def check_arguments(args) -> None:
     args.seeds = args.seeds if args.seeds is not None else (QUICK_SEEDS if args.quick else FULL_SEEDS)
     text = args.variants or (QUICK_VARIANTS if args.quick else ",".join(VARIANTS))
     args.variants = distinct_names("--variants", text, VARIANTS)
-    text = args.train_seeds or ("0,1" if args.quick else "0,1,2")
-    parts = text.split(",")
-    if not all(p.isdigit() for p in parts) or len(set(parts)) < len(parts):
-        raise FigureError(f"--train-seeds: {text} is invalid; allowed: distinct comma-separated integers >= 0")
-    args.train_seeds = [int(p) for p in parts]
+    args.train_seeds = seed_list("--train-seeds", args.train_seeds or ("0,1" if args.quick else "0,1,2"))
     if args.seeds < 1:
         raise FigureError(f"--seeds: {args.seeds} is invalid; allowed: >= 1")
     if not 0 <= args.first_seed < 2**40 - args.seeds:

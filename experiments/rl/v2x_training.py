@@ -41,7 +41,7 @@ import numpy as np
 import pandas as pd
 
 from rampmerge.errors import RampmergeError
-from rampmerge.figures import FigureError, distinct_names, fail, figure_parser
+from rampmerge.figures import FigureError, distinct_names, fail, figure_parser, seed_list
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -224,10 +224,7 @@ def check_arguments(args) -> None:
     args.kinds = distinct_names("--kinds", args.kinds, KINDS)
     twin = f", with {TRUTH} (the twin)"
     args.conditions = distinct_names("--conditions", args.conditions, CONDITIONS, required=(TRUTH,), note=twin)
-    text = args.train_seeds or ("0" if args.quick else "0,1,2")
-    if not all(part.isdigit() for part in text.split(",")):
-        raise FigureError(f"--train-seeds: {text} is invalid; allowed: comma-separated integers >= 0")
-    args.train_seeds = [int(p) for p in text.split(",")]
+    args.train_seeds = seed_list("--train-seeds", args.train_seeds or ("0" if args.quick else "0,1,2"))
     if args.seeds < 1:
         raise FigureError(f"--seeds: {args.seeds} is invalid; allowed: >= 1")
     if args.jobs < 1:
