@@ -2,7 +2,7 @@
 on the tuning seeds, and the rule that picks the shipped policy.
 
     python experiments/rl/train_seeds.py --out results/train-seeds [--quick] [--variants lateral,full]
-        [--train-seeds 0,1,2] [--seeds 100] [--first-seed 2000000] [--jobs 2]
+        [--train-seeds 0,1,2] [--ablation-seeds 0] [--seeds 100] [--first-seed 2000000] [--jobs 2]
 
 Variants (:data:`VARIANTS`): a training file and the keys an ablation changes in it, nothing else:
 
@@ -17,12 +17,14 @@ Variants (:data:`VARIANTS`): a training file and the keys an ablation changes in
 * ``full``: ``experiments/rl/train_full.toml`` (``make train-full``): the full (a, delta) policy on the corrected,
   net-off loop with the lateral policy's additions.
 
-Each (variant, seed) trains into ``OUT/<variant>/seed_<S>/``, a ``rampmerge train`` folder: a rerun resumes it
-from its checkpoint, and a finished one is not retrained (copy ``runs/ppo_lateral`` to ``OUT/lateral/seed_0`` to
-reuse a ``make train-lateral`` run: the same command, so the same bytes). Every policy and CACC-TP are then
-evaluated alone (no shield) under ground truth on the same tuning seeds (from 2 000 000: the held-out seeds from
-7 000 000 are the evaluation table's), into ``OUT/eval/<variant>-s<S>/`` and ``OUT/eval/cacc-tp/`` (``rampmerge
-evaluate`` folders, resumable).
+The variants without a base train on ``--train-seeds``, the ablations on ``--ablation-seeds`` (default the same;
+an ablation costs as much as its base, so a study may run them on fewer seeds: the ablation table pairs the
+seeds both have). Each (variant, seed) trains into ``OUT/<variant>/seed_<S>/``, a ``rampmerge train`` folder: a
+rerun resumes it from its checkpoint, and a finished one is not retrained (copy ``runs/ppo_lateral`` to
+``OUT/lateral/seed_0`` to reuse a ``make train-lateral`` run: the same command, so the same bytes). Every policy
+and CACC-TP are then evaluated alone (no shield) under ground truth on the same tuning seeds (from 2 000 000: the
+held-out seeds from 7 000 000 are the evaluation table's), into ``OUT/eval/<variant>-s<S>/`` and
+``OUT/eval/cacc-tp/`` (``rampmerge evaluate`` folders, resumable).
 
 **The rule that picks the shipped policy of a variant**, fixed before any seed was evaluated: training seed 0
 (:data:`PREREGISTERED_SEED`, the seed of the variant's make target) ships, unless another seed succeeds more
@@ -125,8 +127,10 @@ def train_all(args, out: Path) -> dict[tuple[str, int], Path]:
     from rampmerge.rl.train_sumo import TrainConfig, train_from_config
 
     policies = {}
-    for seed in args.train_seeds:
+    for seed in sorted(set(args.train_seeds) | set(args.ablation_seeds)):
         for variant in args.variants:
+            if seed not in (args.ablation_seeds if VARIANTS[variant].base else args.train_seeds):
+                continue
             cfg = from_mapping(TrainConfig, training_mapping(variant, seed, args.quick))
             folder = out / variant / f"seed_{seed}"
             print(f"training {variant} seed {seed} ({cfg.ppo.iterations} iterations)", flush=True)
@@ -353,6 +357,9 @@ def check_arguments(args) -> None:
     text = args.variants or (QUICK_VARIANTS if args.quick else ",".join(VARIANTS))
     args.variants = distinct_names("--variants", text, VARIANTS)
     args.train_seeds = seed_list("--train-seeds", args.train_seeds or ("0,1" if args.quick else "0,1,2"))
+    args.ablation_seeds = (
+        seed_list("--ablation-seeds", args.ablation_seeds) if args.ablation_seeds else args.train_seeds
+    )
     if args.seeds < 1:
         raise FigureError(f"--seeds: {args.seeds} is invalid; allowed: >= 1")
     if not 0 <= args.first_seed < 2**40 - args.seeds:
@@ -368,6 +375,9 @@ def main(argv: list[str] | None = None) -> int:
     names = ", ".join(VARIANTS)
     parser.add_argument("--variants", default=None, help=f"comma-separated variants (default all): {names}")
     parser.add_argument("--train-seeds", default=None, help="comma-separated training seeds (default 0,1,2; quick 0,1)")
+    parser.add_argument(
+        "--ablation-seeds", default=None, help="training seeds of the ablations (default: --train-seeds)"
+    )
     parser.add_argument("--seeds", type=int, help=f"evaluation seeds (default {FULL_SEEDS}; quick {QUICK_SEEDS})")
     parser.add_argument("--first-seed", type=int, default=FIRST_SEED, help=f"first evaluation seed ({FIRST_SEED})")
     parser.add_argument("--jobs", type=int, default=2, help="evaluation worker processes (default 2)")

@@ -146,6 +146,7 @@ def test_same_arrays_is_bit_for_bit(tmp_path):
         (["--variants", "lateral,lateral"], "--variants"),
         (["--train-seeds", "0,x"], "--train-seeds"),
         (["--train-seeds", "1,1"], "--train-seeds"),
+        (["--ablation-seeds", "-1"], "--ablation-seeds"),
         (["--seeds", "0"], "--seeds"),
         (["--first-seed", "-1"], "--first-seed"),
         (["--jobs", "0"], "--jobs"),
@@ -157,3 +158,22 @@ def test_bad_arguments_are_one_line_and_write_nothing(tmp_path, capsys, argv, fi
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"error: {field}: ")
     assert not out.exists()
+
+
+def test_ablations_train_on_their_own_seeds(monkeypatch, tmp_path):
+    trained = []
+    import rampmerge.rl.train_sumo as train_sumo
+
+    pytest.importorskip("torch")
+    monkeypatch.setattr(train_sumo, "train_from_config", lambda cfg, folder: trained.append(folder) or folder)
+    args = type("Args", (), {})()
+    args.variants, args.train_seeds, args.ablation_seeds, args.quick = (
+        ["lateral", "lateral-smooth"],
+        [0, 1, 2],
+        [0],
+        True,
+    )
+    train_seeds.train_all(args, tmp_path)
+    assert [f.relative_to(tmp_path).as_posix() for f in trained] == [
+        "lateral/seed_0", "lateral-smooth/seed_0", "lateral/seed_1", "lateral/seed_2"
+    ]  # fmt: skip
