@@ -107,6 +107,33 @@ def per_seed(rows: list[dict]) -> pd.DataFrame:
     return df
 
 
+#: per-seed shares per merging vehicle: key -> the column of :func:`evaluate_seed`'s rows it divides
+SHARE_COLUMNS = {"collision_share": "collision", "yaw_per_vehicle": "objective_sum_abs_yaw_rate"}
+
+
+def share(seeds: pd.DataFrame, key: str) -> pd.Series:
+    """A per-seed share of a :func:`per_seed` frame: its own ``success_share`` or ``objective_per_vehicle``, or a
+    :data:`SHARE_COLUMNS` column per merging vehicle."""
+    if key in ("success_share", "objective_per_vehicle"):
+        return seeds[key]
+    return seeds[SHARE_COLUMNS[key]] / seeds["merging_vehicles"].where(seeds["merging_vehicles"] > 0)
+
+
+def evaluate_into(config, seeds: list[int], folder: Path, jobs: int, quiet: bool, meta: dict):
+    """One ``rampmerge evaluate`` run on the shared executor into ``folder`` (resumable), its files written:
+    ``(aggregate, per_seed frame)``; an interrupted run raises KeyboardInterrupt."""
+    from rampmerge.sim.evaluate import aggregate, write_evaluation
+    from rampmerge.sweep.evaluate import run_evaluation
+
+    done = run_evaluation(config, seeds, folder, jobs=jobs, show_progress=not quiet)
+    if done.interrupted:
+        raise KeyboardInterrupt
+    rows = list(done.rows)
+    agg = aggregate(rows)
+    write_evaluation(folder, rows, agg, meta)
+    return agg, per_seed(rows)
+
+
 def paired(a: pd.Series, b: pd.Series) -> tuple[float, float, int]:
     """Mean and 95% t half-width of a - b over the seeds both have (finite values)."""
     from rampmerge.stats import describe

@@ -69,7 +69,7 @@ from rampmerge.figures import FigureError, distinct_names, fail, figure_parser, 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from eval_table import paired, per_seed  # noqa: E402
+from eval_table import evaluate_into, paired, share  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -107,15 +107,13 @@ WINDOW = 10
 
 def training_mapping(variant: str, seed: int, quick: bool) -> dict:
     """The TOML mapping of one training run: the variant's file, its changes, the seed (quick: a short run)."""
+    from rampmerge.sweep.spec import set_dotted
+
     spec = VARIANTS[variant]
     mapping = tomllib.loads(spec.config.read_text())
     for dotted, value in spec.changes:
-        *parents, leaf = dotted.split(".")
-        node = mapping
-        for key in parents:
-            node = node.setdefault(key, {})
-        node[leaf] = value
-    mapping.setdefault("ppo", {})["seed"] = seed
+        set_dotted(mapping, dotted, value)
+    set_dotted(mapping, "ppo.seed", seed)
     if quick:
         mapping["workers"] = 1
         mapping["ppo"].update(iterations=1, frames_per_batch=200, minibatch_size=64, epochs=1)
@@ -158,8 +156,7 @@ def evaluate_all(args, out: Path, policies: dict) -> dict:
     """Every policy and CACC-TP alone under ground truth on the tuning seeds: ``{(variant, seed): (agg, per
     seed)}`` with ``(BASELINE, -1)`` for CACC-TP."""
     from rampmerge.config import ExperimentConfig
-    from rampmerge.sim.evaluate import aggregate, evaluation_config, write_evaluation
-    from rampmerge.sweep.evaluate import run_evaluation
+    from rampmerge.sim.evaluate import evaluation_config
 
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     targets = {(BASELINE, -1): ("cacc-tp", "")}
@@ -168,26 +165,11 @@ def evaluate_all(args, out: Path, policies: dict) -> dict:
     for (variant, seed), (controller, policy) in targets.items():
         name = variant if seed < 0 else f"{variant}-s{seed}"
         config = evaluation_config(ExperimentConfig(), controller, policy, None, "none")
-        done = run_evaluation(config, seeds, out / "eval" / name, jobs=args.jobs, show_progress=not args.quiet)
-        if done.interrupted:
-            raise KeyboardInterrupt
-        rows = list(done.rows)
-        agg = aggregate(rows)
         meta = {"controller": controller, "policy": policy, "shield": "none", "first_seed": args.first_seed}
-        write_evaluation(out / "eval" / name, rows, agg, meta)
-        results[(variant, seed)] = (agg, per_seed(rows))
+        agg, per = evaluate_into(config, seeds, out / "eval" / name, args.jobs, args.quiet, meta)
+        results[(variant, seed)] = (agg, per)
         print(f"{name}: success {agg['success_rate']:.4f}, collisions {agg['collision_rate']:.4f}", flush=True)
     return results
-
-
-def _share(seeds: pd.DataFrame, key: str) -> pd.Series:
-    """A per-seed share (per merging vehicle) of one count or objective column."""
-    if key == "success_share":
-        return seeds["success_share"]
-    if key == "objective_per_vehicle":
-        return seeds["objective_per_vehicle"]
-    column = {"collision_share": "collision", "yaw_per_vehicle": "objective_sum_abs_yaw_rate"}[key]
-    return seeds[column] / seeds["merging_vehicles"].where(seeds["merging_vehicles"] > 0)
 
 
 AGG_COLUMNS = (
@@ -211,7 +193,7 @@ def seed_rows(out: Path, results: dict) -> pd.DataFrame:
         row.update(training_summary(pd.read_csv(out / variant / f"seed_{seed}" / "progress.csv")))
         row.update({k: agg[k] for k in AGG_COLUMNS})
         for key, name in (("objective_per_vehicle", "objective"), ("yaw_per_vehicle", "yaw")):
-            mean, half, _ = paired(_share(seeds, key), _share(base, key))
+            mean, half, _ = paired(share(seeds, key), share(base, key))
             row[f"{name}_diff_vs_cacc_tp"], row[f"{name}_diff_vs_cacc_tp_ci_half"] = mean, half
         reference = results.get((variant, PREREGISTERED_SEED))
         mean, half = (
@@ -230,12 +212,13 @@ def seed_rows(out: Path, results: dict) -> pd.DataFrame:
 
 def pick(rows: pd.DataFrame):
     """The index of the shipped policy among one variant's rows (the module docstring's rule)."""
-    better = rows["success_diff_vs_seed0"] - rows["success_diff_vs_seed0_ci_half"] > 0
     preregistered = rows.index[rows["train_seed"] == PREREGISTERED_SEED]
-    candidates = rows[better] if len(preregistered) and better.any() else rows
-    if len(preregistered) and not better.any():
-        return preregistered[0]
-    order = candidates.assign(neg_success=-candidates["success_rate"]).sort_values(
+    if len(preregistered):
+        better = rows["success_diff_vs_seed0"] - rows["success_diff_vs_seed0_ci_half"] > 0
+        if not better.any():
+            return preregistered[0]
+        rows = rows[better]
+    order = rows.assign(neg_success=-rows["success_rate"]).sort_values(
         ["neg_success", "collision_rate", "objective_per_vehicle", "train_seed"], kind="stable"
     )
     return order.index[0]
@@ -293,8 +276,8 @@ def ablation_rows(results: dict) -> pd.DataFrame:
             continue
         row = {"ablation": variant, "base": base, "train_seeds": ",".join(map(str, seeds))}
         for key in ABLATION_KEYS:
-            a = pd.concat([_share(results[(variant, s)][1], key) for s in seeds], ignore_index=True)
-            b = pd.concat([_share(results[(base, s)][1], key) for s in seeds], ignore_index=True)
+            a = pd.concat([share(results[(variant, s)][1], key) for s in seeds], ignore_index=True)
+            b = pd.concat([share(results[(base, s)][1], key) for s in seeds], ignore_index=True)
             row[f"{key}_diff"], row[f"{key}_ci_half"], row["paired"] = paired(a, b)
         rows.append(row)
     return pd.DataFrame(rows, columns=["ablation", "base", "train_seeds", "paired"] + [

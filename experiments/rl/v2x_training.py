@@ -46,7 +46,7 @@ from rampmerge.figures import FigureError, distinct_names, fail, figure_parser, 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from eval_table import BELIEFS, FIRST_SEED, belief_config, paired, per_seed  # noqa: E402
+from eval_table import BELIEFS, FIRST_SEED, belief_config, evaluate_into, paired, share  # noqa: E402
 
 KINDS = {
     "lateral": (HERE / "finetune_lateral.toml", "models/ppo_merge_lateral.npz"),
@@ -108,8 +108,7 @@ def training_summary(folder: Path) -> dict[str, float]:
 def evaluate_all(args, out: Path, policies: dict) -> dict[str, dict[tuple[str, str, int], tuple[dict, pd.DataFrame]]]:
     """Every policy (and the shipped start policies) alone under each of ``args.eval_beliefs``, into
     ``eval/<name>`` (the issue's condition) or ``eval-<beliefs>/<name>``."""
-    from rampmerge.sim.evaluate import aggregate, evaluation_config, write_evaluation
-    from rampmerge.sweep.evaluate import run_evaluation
+    from rampmerge.sim.evaluate import evaluation_config
 
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     targets = dict(policies)
@@ -122,14 +121,9 @@ def evaluate_all(args, out: Path, policies: dict) -> dict[str, dict[tuple[str, s
         for (kind, condition, seed), policy in targets.items():
             name = f"{kind}-{condition}" + (f"-s{seed}" if seed >= 0 else "")
             config = evaluation_config(belief_config(beliefs), "rl", str(policy), None, "none")
-            done = run_evaluation(config, seeds, where / name, jobs=args.jobs, show_progress=not args.quiet)
-            if done.interrupted:
-                raise KeyboardInterrupt
-            rows = list(done.rows)
-            agg = aggregate(rows)
             meta = {"policy": str(policy), "beliefs": beliefs, "first_seed": args.first_seed}
-            write_evaluation(where / name, rows, agg, meta)
-            results[beliefs][(kind, condition, seed)] = (agg, per_seed(rows))
+            agg, per = evaluate_into(config, seeds, where / name, args.jobs, args.quiet, meta)
+            results[beliefs][(kind, condition, seed)] = (agg, per)
             print(f"{beliefs} {name}: success {agg['success_rate']:.4f}, collisions {agg['collision_rate']:.4f}")
     return results
 
@@ -162,7 +156,7 @@ def twin_rows(results: dict, policies: pd.DataFrame, beliefs: str = EVAL_BELIEFS
                     a = pd.concat(pooled[key][0::2], ignore_index=True) if pooled[key] else pd.Series(dtype=float)
                     b = pd.concat(pooled[key][1::2], ignore_index=True) if pooled[key] else pd.Series(dtype=float)
                 else:
-                    a, b = (_share(results[(kind, c, seed)][1], key) for c in (condition, TRUTH))
+                    a, b = (share(results[(kind, c, seed)][1], key) for c in (condition, TRUTH))
                     pooled[key] += [a, b]
                 mean, half, n = paired(a, b)
                 row[f"{key}_diff_vs_truth_twin"], row[f"{key}_ci_half"], row["paired_seeds"] = mean, half, n
@@ -170,12 +164,6 @@ def twin_rows(results: dict, policies: pd.DataFrame, beliefs: str = EVAL_BELIEFS
             row["iteration_cost_vs_twin"] = cost
             rows.append(row)
     return pd.DataFrame(rows)
-
-
-def _share(seeds: pd.DataFrame, key: str) -> pd.Series:
-    if key == "success_share":
-        return seeds["success_share"]
-    return seeds["collision"] / seeds["merging_vehicles"].where(seeds["merging_vehicles"] > 0)
 
 
 def _cost_ratio(policies: pd.DataFrame, kind: str, condition: str, seed) -> float:

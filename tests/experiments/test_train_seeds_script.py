@@ -14,6 +14,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments" / "rl"))
 
 import train_seeds
+from eval_table import per_seed
 
 
 def _flatten(mapping: dict, prefix: str = "") -> dict:
@@ -104,7 +105,7 @@ def _seeds(success, collision, yaw, objective, vehicles=4) -> pd.DataFrame:
             "merging_vehicles": vehicles,
         }
     )
-    return train_seeds.per_seed(df.to_dict("records"))
+    return per_seed(df.to_dict("records"))
 
 
 def test_ablation_rows_pool_the_training_seeds_paired_by_evaluation_seed():
