@@ -223,6 +223,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     parser.add_argument("--only", help="comma-separated controllers to run (default: all; the table holds those run)")
     parser.add_argument(
+        "--lateral-policy",
+        default=LATERAL_POLICY,
+        help=f"policy file of the rl-lateral rows (default {LATERAL_POLICY}; e.g. "
+        "models/ppo_merge_lateral_extended.npz, the extended-observation policy of the earlier tables)",
+    )
+    parser.add_argument(
         "--beliefs", default=TRUTH, help=f"comma-separated belief conditions (default {TRUTH}): {', '.join(BELIEFS)}"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -239,6 +245,14 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [name for name in only if name not in names]
     if unknown:
         return fail(f"--only: {','.join(unknown)} is invalid; allowed: {', '.join(names)}")
+    from rampmerge.sim.evaluate import policy_digest
+
+    try:  # before anything is written: a missing file has no digest, an unreadable one raises
+        readable = policy_digest(args.lateral_policy) is not None
+    except RampmergeError:
+        readable = False
+    if not readable:
+        return fail(f"--lateral-policy: {args.lateral_policy} is invalid; allowed: a .npz policy exported by rampmerge")
     try:
         return run(args, n, only, distinct_names("--beliefs", args.beliefs, BELIEFS))
     except RampmergeError as exc:
@@ -260,6 +274,7 @@ def run(args, n: int, only: list[str], conditions: list[str]) -> int:
         for name, controller, policy, shield, leader_decel in VARIANTS:
             if name not in only:
                 continue
+            policy = args.lateral_policy if policy == LATERAL_POLICY else policy
             config = evaluation_config(belief_config(beliefs), controller, policy, None, shield)
             if leader_decel:
                 merge = dataclasses.replace(config.merge, shield_leader_decel_mps2=leader_decel)

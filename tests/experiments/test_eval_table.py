@@ -49,3 +49,35 @@ def test_bad_beliefs_is_one_line_and_exit_2(value, capsys, tmp_path):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--beliefs" in err
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("content", [None, b"not a zip"])
+def test_bad_lateral_policy_is_one_line_and_exit_2(content, capsys, tmp_path):
+    policy = tmp_path / "policy.npz"
+    if content is not None:
+        policy.write_bytes(content)
+    argv = ["--lateral-policy", str(policy), "--out", str(tmp_path / "x"), "--quick"]
+    assert eval_table.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: --lateral-policy: ")
+    assert not (tmp_path / "x").exists()
+
+
+def test_lateral_policy_replaces_the_lateral_rows_policy(monkeypatch, tmp_path):
+    # the rl-lateral rows evaluate the named file, the full policy's rows keep theirs
+    seen = []
+
+    def fake_config(beliefs, controller, policy, _density, shield):
+        seen.append(policy)
+        raise eval_table.RampmergeError("stop here")
+
+    import rampmerge.sim.evaluate as evaluate
+
+    monkeypatch.setattr(evaluate, "evaluation_config", fake_config)
+    other = Path(__file__).resolve().parents[2] / "models" / "ppo_merge_lateral_extended.npz"
+    argv = ["--lateral-policy", str(other), "--only", "rl-full,rl-lateral", "--out", str(tmp_path / "x"), "--quick"]
+    assert eval_table.main(argv) == 2
+    assert seen == [eval_table.FULL_POLICY]
+    argv[3] = "rl-lateral"
+    assert eval_table.main(argv) == 2
+    assert seen[-1] == str(other)
