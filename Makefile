@@ -107,7 +107,7 @@ eval-table-v2x: $(STAMP)  ## the evaluation table under ground truth and V2X bel
 v2x-training: $(STAMP)  ## issue 14: fine-tune both shipped policies on ground truth, on ESB-SPS beliefs (20 interferers) and on the belief mixture, 3 seeds each; each alone under V2X and under ground truth on 100 seeds from 7 000 000 -> results/v2x-training/ (QUICK=1: 1 short iteration, 2 seeds)
 	$(BIN)/python experiments/rl/v2x_training.py --quiet --eval-beliefs v2x-enhanced,truth --out results/v2x-training$(if $(QUICK),-quick) $(if $(QUICK),--quick)
 
-train-seeds: $(STAMP)  ## issue 11: every policy variant (lateral, its level-start / observation / comfort ablations, full on the net-off loop) on training seeds 0,1,2, each alone on 100 tuning seeds from 2 000 000 beside CACC-TP, and the rule that picks the shipped seed -> results/train-seeds/ (QUICK=1: 3 variants, 2 seeds, 1 short iteration)
+train-seeds: $(STAMP)  ## issue 11: every policy variant (lateral, its observation / level-start / comfort ablations, full and full-extended on the net-off loop) on training seeds 0,1,2, each alone on 100 tuning seeds from 2 000 000 beside CACC-TP, and the rule that picks the shipped seed -> results/train-seeds/ (QUICK=1: 3 variants, 2 seeds, 1 short iteration)
 	$(BIN)/python experiments/rl/train_seeds.py --quiet --out results/train-seeds$(if $(QUICK),-quick) $(if $(QUICK),--quick)
 
 # Every paper experiment. The full fig-training trains 3 seeds (~1.5 h); QUICK=1 runs everything reduced with the

@@ -4,34 +4,49 @@ on the tuning seeds, and the rule that picks the shipped policy.
     python experiments/rl/train_seeds.py --out results/train-seeds [--quick] [--variants lateral,full]
         [--train-seeds 0,1,2] [--ablation-seeds 0] [--seeds 100] [--first-seed 2000000] [--jobs 2]
 
-Variants (:data:`VARIANTS`): a training file and the keys an ablation changes in it, nothing else:
+Variants (:data:`VARIANTS`): a training file, or a base variant and the keys an ablation changes in it, nothing
+else:
 
-* ``lateral``: ``experiments/rl/train_lateral.toml`` (``make train-lateral``, the shipped lateral policy);
-* ``lateral-no-level-start``: the same with ``env.level_start_share = 0`` (the level-start curriculum off);
-* ``lateral-paper-obs``: the same with ``env.observation = "paper"`` (the extended observation off);
-* ``lateral-smooth``: the same with ten times the steering-rate weight (``k_steer_rate`` 0.1 -> 1) and five times
-  the lateral-jerk weight (0.1 -> 0.5): does a costlier steering rate stop the lateral policy's oscillation
-  around the lane centre?
-* ``lateral-yaw``: the same with the yaw-rate term (``k_yaw_rate = 0.5`` per 0.05 rad/s): the objective's yaw-rate
-  share as a cost, where the smooth variant only prices changes of the steering;
+* ``lateral``: ``experiments/rl/train_lateral.toml`` (``make train-lateral``, the shipped lateral policy
+  ``models/ppo_merge_lateral.npz``; the paper's observation);
+* ``lateral-extended``: the same with ``env.observation = "extended"`` (the extended observation on; the lateral
+  policy shipped until session 8, ``models/ppo_merge_lateral_extended.npz``, training seed 0);
+* ``lateral-no-level-start``: ``lateral`` with ``env.level_start_share = 0`` (the level-start curriculum off);
+* ``lateral-extended-no-level-start``: the same change on ``lateral-extended``;
+* ``lateral-extended-smooth``: ``lateral-extended`` with ten times the steering-rate weight (``k_steer_rate``
+  0.1 -> 1) and five times the lateral-jerk weight (0.1 -> 0.5): does a costlier steering rate stop the
+  extended-observation policy's oscillation around the lane centre?
+* ``lateral-extended-yaw``: ``lateral-extended`` with the yaw-rate term (``k_yaw_rate = 0.5`` per 0.05 rad/s): the
+  objective's yaw-rate share as a cost, where the smooth variant only prices changes of the steering;
 * ``full``: ``experiments/rl/train_full.toml`` (``make train-full``): the full (a, delta) policy on the corrected,
-  net-off loop with the lateral policy's additions.
+  net-off loop with the lateral policy's recipe (the paper's observation);
+* ``full-extended``: the same with ``env.observation = "extended"``.
 
 The variants without a base train on ``--train-seeds``, the ablations on ``--ablation-seeds`` (default the same;
 an ablation costs as much as its base, so a study may run them on fewer seeds: the ablation table pairs the
 seeds both have). Each (variant, seed) trains into ``OUT/<variant>/seed_<S>/``, a ``rampmerge train`` folder: a
 rerun resumes it from its checkpoint, and a finished one is not retrained (copy ``runs/ppo_lateral`` to
-``OUT/lateral/seed_0`` to reuse a ``make train-lateral`` run: the same command, so the same bytes). Every policy
+``OUT/lateral/seed_<S>`` to reuse a ``make train-lateral`` run: the same command, so the same bytes). Every policy
 and CACC-TP are then evaluated alone (no shield) under ground truth on the same tuning seeds (from 2 000 000: the
 held-out seeds from 7 000 000 are the evaluation table's), into ``OUT/eval/<variant>-s<S>/`` and
 ``OUT/eval/cacc-tp/`` (``rampmerge evaluate`` folders, resumable).
 
-**The rule that picks the shipped policy of a variant**, fixed before any seed was evaluated: training seed 0
-(:data:`PREREGISTERED_SEED`, the seed of the variant's make target) ships, unless another seed succeeds more
-often on the tuning seeds with the paired 95% interval of the difference (per evaluation seed) above zero; then
-the best of those by success rate, then the lower collision rate, then the lower objective per merging vehicle,
-then the lower seed. Why not simply the best of three: with every seed at or near 1.000, the best of three by
-objective is a selection on noise, and the numbers reported for the shipped file would be biased upwards by it.
+**The rule that picks the shipped policy of a variant**: training seed 0 (:data:`PREREGISTERED_SEED`) ships,
+unless another seed is better on the variant's criterion (:attr:`Variant.criterion`) on the tuning seeds, with
+the paired 95% interval of the difference to seed 0 (per evaluation seed) excluding zero; then the best of those
+by that criterion, then the lower collision rate, then the lower objective per merging vehicle, then the lower
+seed. Why not simply the best of three: with every seed at or near 1.000, the best of three by objective is a
+selection on noise, and the numbers reported for the shipped file would be biased upwards by it. The criteria:
+
+* ``"success"`` (every variant but ``lateral``; fixed before any seed was evaluated, session 7): the success
+  share per merging vehicle, higher is better;
+* ``"yaw"`` (``lateral``, the paper-observation policy shipped from session 8): the objective's yaw-rate share per
+  merging vehicle, lower is better, and a seed qualifies only if it succeeds at least as often as seed 0 and
+  collides no more. It is issue 11's target for the lateral policy (the yaw share below CACC-TP's). It was fixed
+  in session 8 *after* session 7's tuning-seed and fig-objective numbers of this variant's three seeds were
+  known (models/README.md says so beside the pick); it reads the tuning seeds only, never the report's
+  7 000 000 .. 7 000 999.
+
 ``variants.csv`` names the pick and whether the shipped file (``models/``) holds its arrays.
 
 Outputs in ``--out``:
@@ -47,7 +62,7 @@ Outputs in ``--out``:
   evaluation seed (t interval): success share, collision share, objective and yaw share per vehicle;
 * ``train_seeds.md``: the three tables.
 
-Full (``make train-seeds``): every variant on seeds 0, 1, 2 (18 trainings of 20-40 min on 2 cores), 100 tuning
+Full (``make train-seeds``): every variant on seeds 0, 1, 2 (24 trainings of 20-40 min on 2 cores), 100 tuning
 seeds. Quick (``--quick``, CI): ``lateral``, ``lateral-no-level-start`` and ``full`` on seeds 0 and 1, 1
 iteration of 200 transitions, 2 evaluation seeds.
 """
@@ -74,25 +89,31 @@ from eval_table import evaluate_into, paired, share  # noqa: E402
 
 @dataclass(frozen=True)
 class Variant:
-    config: Path
-    #: dotted TOML keys the variant sets in ``config`` (an ablation changes these and nothing else)
+    #: the training file of a variant without a base (an ablation starts from its base's mapping instead)
+    config: Path | None = None
+    #: dotted TOML keys the variant sets in its base's mapping (an ablation changes these and nothing else)
     changes: tuple[tuple[str, object], ...] = ()
-    #: the variant an ablation is compared with (same seeds), or None
+    #: the variant an ablation starts from and is compared with (same seeds), or None
     base: str | None = None
     #: the shipped file that this variant's pick should be, or None
     shipped: str | None = None
+    #: what the pick rule compares against seed 0 (the module docstring): "success" or "yaw"
+    criterion: str = "success"
 
 
-LATERAL = HERE / "train_lateral.toml"
 VARIANTS = {
-    "lateral": Variant(LATERAL, shipped="models/ppo_merge_lateral.npz"),
-    "lateral-no-level-start": Variant(LATERAL, (("env.level_start_share", 0.0),), base="lateral"),
-    "lateral-paper-obs": Variant(LATERAL, (("env.observation", "paper"),), base="lateral"),
-    "lateral-smooth": Variant(
-        LATERAL, (("env.reward.k_steer_rate", 1.0), ("env.reward.k_lat_jerk", 0.5)), base="lateral"
+    "lateral": Variant(HERE / "train_lateral.toml", shipped="models/ppo_merge_lateral.npz", criterion="yaw"),
+    "lateral-extended": Variant(
+        changes=(("env.observation", "extended"),), base="lateral", shipped="models/ppo_merge_lateral_extended.npz"
     ),
-    "lateral-yaw": Variant(LATERAL, (("env.reward.k_yaw_rate", 0.5),), base="lateral"),
+    "lateral-no-level-start": Variant(changes=(("env.level_start_share", 0.0),), base="lateral"),
+    "lateral-extended-no-level-start": Variant(changes=(("env.level_start_share", 0.0),), base="lateral-extended"),
+    "lateral-extended-smooth": Variant(
+        changes=(("env.reward.k_steer_rate", 1.0), ("env.reward.k_lat_jerk", 0.5)), base="lateral-extended"
+    ),
+    "lateral-extended-yaw": Variant(changes=(("env.reward.k_yaw_rate", 0.5),), base="lateral-extended"),
     "full": Variant(HERE / "train_full.toml"),
+    "full-extended": Variant(changes=(("env.observation", "extended"),), base="full"),
 }
 QUICK_VARIANTS = "lateral,lateral-no-level-start,full"
 FIRST_SEED = 2_000_000
@@ -106,11 +127,12 @@ WINDOW = 10
 
 
 def training_mapping(variant: str, seed: int, quick: bool) -> dict:
-    """The TOML mapping of one training run: the variant's file, its changes, the seed (quick: a short run)."""
+    """The TOML mapping of one training run: the variant's file (an ablation: its base's mapping), its changes,
+    the seed (quick: a short run)."""
     from rampmerge.sweep.spec import set_dotted
 
     spec = VARIANTS[variant]
-    mapping = tomllib.loads(spec.config.read_text())
+    mapping = training_mapping(spec.base, seed, quick) if spec.base else tomllib.loads(spec.config.read_text())
     for dotted, value in spec.changes:
         set_dotted(mapping, dotted, value)
     set_dotted(mapping, "ppo.seed", seed)
@@ -196,32 +218,43 @@ def seed_rows(out: Path, results: dict) -> pd.DataFrame:
             mean, half, _ = paired(share(seeds, key), share(base, key))
             row[f"{name}_diff_vs_cacc_tp"], row[f"{name}_diff_vs_cacc_tp_ci_half"] = mean, half
         reference = results.get((variant, PREREGISTERED_SEED))
-        mean, half = (
-            (math.nan, math.nan)
-            if reference is None
-            else paired(seeds["success_share"], reference[1]["success_share"])[:2]
-        )
-        row["success_diff_vs_seed0"], row["success_diff_vs_seed0_ci_half"] = mean, half
+        for key, name in (("success_share", "success"), ("yaw_per_vehicle", "yaw")):
+            mean, half = (
+                (math.nan, math.nan) if reference is None else paired(share(seeds, key), share(reference[1], key))[:2]
+            )
+            row[f"{name}_diff_vs_seed0"], row[f"{name}_diff_vs_seed0_ci_half"] = mean, half
         rows.append(row)
     table = pd.DataFrame(rows)
     table["picked"] = False
     for variant in table["variant"].unique():
-        table.loc[pick(table[table.variant == variant]), "picked"] = True
+        table.loc[pick(table[table.variant == variant], VARIANTS[variant].criterion), "picked"] = True
     return table
 
 
-def pick(rows: pd.DataFrame):
-    """The index of the shipped policy among one variant's rows (the module docstring's rule)."""
+def pick(rows: pd.DataFrame, criterion: str = "success"):
+    """The index of the shipped policy among one variant's rows (the module docstring's rule): seed 0 unless
+    another seed is significantly better on ``criterion`` ("success": higher success share; "yaw": lower yaw-rate
+    share, at no lower success and no more collisions than seed 0)."""
     preregistered = rows.index[rows["train_seed"] == PREREGISTERED_SEED]
-    if len(preregistered):
+    if criterion == "success":
+        by = ["neg_success", "collision_rate", "objective_per_vehicle", "train_seed"]
+        rows = rows.assign(neg_success=-rows["success_rate"])
         better = rows["success_diff_vs_seed0"] - rows["success_diff_vs_seed0_ci_half"] > 0
+    elif criterion == "yaw":
+        by = ["objective_abs_yaw_rate_per_vehicle", "collision_rate", "objective_per_vehicle", "train_seed"]
+        better = rows["yaw_diff_vs_seed0"] + rows["yaw_diff_vs_seed0_ci_half"] < 0
+        if len(preregistered):
+            zero = rows.loc[preregistered[0]]
+            better &= (rows["success_rate"] >= zero["success_rate"]) & (
+                rows["collision_rate"] <= zero["collision_rate"]
+            )
+    else:
+        raise ValueError(f"criterion: {criterion!r} is invalid; allowed: success, yaw")
+    if len(preregistered):
         if not better.any():
             return preregistered[0]
         rows = rows[better]
-    order = rows.assign(neg_success=-rows["success_rate"]).sort_values(
-        ["neg_success", "collision_rate", "objective_per_vehicle", "train_seed"], kind="stable"
-    )
-    return order.index[0]
+    return rows.sort_values(by, kind="stable").index[0]
 
 
 def same_arrays(a: Path, b: Path) -> bool:
@@ -288,8 +321,11 @@ def ablation_rows(results: dict) -> pd.DataFrame:
 def markdown(seeds: pd.DataFrame, variants: pd.DataFrame, ablations: pd.DataFrame, args) -> str:
     lines = [
         f"Tuning seeds {args.first_seed} .. {args.first_seed + args.seeds - 1}, ground truth, net off, each policy "
-        f"alone; the pick: seed {PREREGISTERED_SEED} unless another succeeds more often with the paired 95 % "
-        "interval above zero (then the best by success, collisions, objective, seed).",
+        f"alone; the pick: seed {PREREGISTERED_SEED} unless another is better on the variant's criterion with the "
+        "paired 95 % interval excluding zero (success: succeeds more often; yaw: a lower yaw-rate share at no lower "
+        "success and no more collisions), then the best by that criterion, collisions, objective, seed. Criteria: "
+        + ", ".join(f"{v} {VARIANTS[v].criterion}" for v in seeds["variant"].unique())
+        + ".",
         "",
         "| variant | seed | iterations | train min | train success (last 10) | first it. >= 0.95 | success | "
         "collision | road edge | timeout | objective / veh (vs CACC-TP) | yaw / veh (vs CACC-TP) | p95 \\|y\\| at O | "

@@ -49,7 +49,8 @@ sys.path.insert(0, str(HERE))
 from eval_table import BELIEFS, FIRST_SEED, belief_config, evaluate_into, paired, share  # noqa: E402
 
 KINDS = {
-    "lateral": (HERE / "finetune_lateral.toml", "models/ppo_merge_lateral.npz"),
+    # the extended-observation lateral policy, the one shipped when this study was measured (finetune_lateral.toml)
+    "lateral": (HERE / "finetune_lateral.toml", "models/ppo_merge_lateral_extended.npz"),
     "full": (HERE / "finetune_full.toml", "models/ppo_merge.npz"),
 }
 TRUTH = "truth"

@@ -47,11 +47,23 @@ def test_every_variant_is_a_valid_training_config():
         cfg = from_mapping(TrainConfig, train_seeds.training_mapping(variant, 1, False))
         assert cfg.ppo.seed == 1 and cfg.scenario.sim.safety_net is False
     full = from_mapping(TrainConfig, train_seeds.training_mapping("full", 0, False))
-    assert full.scenario.merge.lateral_only is False and full.env.observation == "extended"
+    assert full.scenario.merge.lateral_only is False and full.env.observation == "paper"
     lateral = from_mapping(TrainConfig, train_seeds.training_mapping("lateral", 0, False))
     assert lateral.scenario.merge.lateral_only is True
-    paper = from_mapping(TrainConfig, train_seeds.training_mapping("lateral-paper-obs", 0, False))
-    assert paper.env.observation == "paper" and paper.env.level_start_share == 0.5
+    assert lateral.env.observation == "paper" and lateral.env.level_start_share == 0.5
+    extended = from_mapping(TrainConfig, train_seeds.training_mapping("lateral-extended-yaw", 0, False))
+    assert extended.env.observation == "extended" and extended.env.reward.k_yaw_rate == 0.5
+
+
+def test_the_shipped_lateral_files_match_their_training_files():
+    # `make train-lateral` trains the shipped lateral policy (the paper observation, the pick's seed), and the
+    # extended-observation file is that file's variant
+    repo = Path(__file__).resolve().parents[2]
+    for variant, observation in (("lateral", "paper"), ("lateral-extended", "extended")):
+        assert train_seeds.training_mapping(variant, 0, False)["env"]["observation"] == observation
+        with np.load(repo / train_seeds.VARIANTS[variant].shipped, allow_pickle=False) as policy:
+            assert str(policy["observation_set"]) == observation
+            assert str(policy["action_mode"]) == "lateral_only"
 
 
 def _rows(success, collision, objective, diff_low):
@@ -83,6 +95,45 @@ def test_seed_0_ships_unless_another_is_significantly_better():
     assert rows.loc[train_seeds.pick(rows), "train_seed"] == 2
 
 
+def _yaw_rows(success, collision, yaw, yaw_high):
+    """Rows of one variant for the yaw criterion: ``yaw_high`` is the upper end of the paired yaw interval
+    against seed 0."""
+    n = len(success)
+    return pd.DataFrame(
+        {
+            "train_seed": range(n),
+            "success_rate": success,
+            "collision_rate": collision,
+            "objective_per_vehicle": [150.0] * n,
+            "objective_abs_yaw_rate_per_vehicle": yaw,
+            "yaw_diff_vs_seed0": [0.0] + [-0.1] * (n - 1),
+            "yaw_diff_vs_seed0_ci_half": [0.0] + [h + 0.1 for h in yaw_high[1:]],
+        }
+    )
+
+
+def test_the_yaw_criterion_needs_a_significantly_lower_yaw_share_at_no_cost_in_safety():
+    # no interval below zero: seed 0 ships
+    rows = _yaw_rows([1.0] * 3, [0.0] * 3, [1.75, 1.60, 1.50], [0.0, 0.001, 0.0])
+    assert rows.loc[train_seeds.pick(rows, "yaw"), "train_seed"] == 0
+    # seeds 1 and 2 significantly lower: the lower yaw share of the two
+    rows = _yaw_rows([1.0] * 3, [0.0] * 3, [1.75, 1.64, 1.63], [0.0, -0.09, -0.1])
+    assert rows.loc[train_seeds.pick(rows, "yaw"), "train_seed"] == 2
+    # seed 2 succeeds less often than seed 0: it does not qualify, however low its yaw share
+    rows.loc[2, "success_rate"] = 0.997
+    assert rows.loc[train_seeds.pick(rows, "yaw"), "train_seed"] == 1
+    # seed 1 collides more often than seed 0: neither qualifies
+    rows.loc[1, "collision_rate"] = 0.001
+    assert rows.loc[train_seeds.pick(rows, "yaw"), "train_seed"] == 0
+    with pytest.raises(ValueError, match="criterion"):
+        train_seeds.pick(rows, "objective")
+
+
+def test_every_criterion_is_known():
+    assert {spec.criterion for spec in train_seeds.VARIANTS.values()} <= {"success", "yaw"}
+    assert train_seeds.VARIANTS["lateral"].criterion == "yaw"
+
+
 def test_training_summary_by_hand():
     success = [0.0] * 5 + [1.0] * 14 + [0.5]  # 20 iterations
     progress = pd.DataFrame({"success_rate": success, "wall_s": [6.0] * 20, "level_start_share": [0.5, 0.7] * 10})
@@ -110,15 +161,16 @@ def _seeds(success, collision, yaw, objective, vehicles=4) -> pd.DataFrame:
 
 def test_ablation_rows_pool_the_training_seeds_paired_by_evaluation_seed():
     results = {
-        ("lateral", 0): ({}, _seeds([4, 4], [0, 0], [4.0, 8.0], [400.0, 400.0])),
-        ("lateral", 1): ({}, _seeds([4, 3], [0, 1], [4.0, 4.0], [400.0, 800.0])),
-        ("lateral-smooth", 0): ({}, _seeds([4, 4], [0, 0], [2.0, 4.0], [400.0, 400.0])),
-        ("lateral-smooth", 1): ({}, _seeds([4, 4], [0, 0], [2.0, 2.0], [400.0, 400.0])),
-        ("lateral-paper-obs", 2): ({}, _seeds([4, 4], [0, 0], [2.0, 4.0], [400.0, 400.0])),  # no base seed 2
+        ("lateral-extended", 0): ({}, _seeds([4, 4], [0, 0], [4.0, 8.0], [400.0, 400.0])),
+        ("lateral-extended", 1): ({}, _seeds([4, 3], [0, 1], [4.0, 4.0], [400.0, 800.0])),
+        ("lateral-extended-smooth", 0): ({}, _seeds([4, 4], [0, 0], [2.0, 4.0], [400.0, 400.0])),
+        ("lateral-extended-smooth", 1): ({}, _seeds([4, 4], [0, 0], [2.0, 2.0], [400.0, 400.0])),
+        ("lateral-no-level-start", 2): ({}, _seeds([4, 4], [0, 0], [2.0, 4.0], [400.0, 400.0])),  # no base seed 2
         ("cacc-tp", -1): ({}, _seeds([4, 4], [0, 0], [1.0, 1.0], [400.0, 400.0])),
     }
     rows = train_seeds.ablation_rows(results)
-    assert list(rows.ablation) == ["lateral-smooth"]  # paper-obs has no base seed to pair with
+    # lateral-extended's base (lateral) and lateral-no-level-start's have no seeds here to pair with
+    assert list(rows.ablation) == ["lateral-extended-smooth"]
     r = rows.iloc[0]
     assert r.train_seeds == "0,1" and r.paired == 4
     # per-vehicle differences: success 0, 0, 0, +0.25; yaw -0.5, -1, -0.5, -0.5; objective 0, 0, 0, -100
@@ -169,12 +221,12 @@ def test_ablations_train_on_their_own_seeds(monkeypatch, tmp_path):
     monkeypatch.setattr(train_sumo, "train_from_config", lambda cfg, folder: trained.append(folder) or folder)
     args = type("Args", (), {})()
     args.variants, args.train_seeds, args.ablation_seeds, args.quick = (
-        ["lateral", "lateral-smooth"],
+        ["lateral", "lateral-no-level-start"],
         [0, 1, 2],
         [0],
         True,
     )
     train_seeds.train_all(args, tmp_path)
     assert [f.relative_to(tmp_path).as_posix() for f in trained] == [
-        "lateral/seed_0", "lateral-smooth/seed_0", "lateral/seed_1", "lateral/seed_2"
+        "lateral/seed_0", "lateral-no-level-start/seed_0", "lateral/seed_1", "lateral/seed_2"
     ]  # fmt: skip
