@@ -126,15 +126,22 @@ WINDOW = 10
 """Iterations in the training-success window (the last ``WINDOW``; the first whose mean reaches 0.95)."""
 
 
-def training_mapping(variant: str, seed: int, quick: bool) -> dict:
-    """The TOML mapping of one training run: the variant's file (an ablation: its base's mapping), its changes,
-    the seed (quick: a short run)."""
+def variant_mapping(variant: str) -> dict:
+    """A variant's TOML mapping without seed: its file, or its base's mapping with its changes applied."""
     from rampmerge.sweep.spec import set_dotted
 
     spec = VARIANTS[variant]
-    mapping = training_mapping(spec.base, seed, quick) if spec.base else tomllib.loads(spec.config.read_text())
+    mapping = variant_mapping(spec.base) if spec.base else tomllib.loads(spec.config.read_text())
     for dotted, value in spec.changes:
         set_dotted(mapping, dotted, value)
+    return mapping
+
+
+def training_mapping(variant: str, seed: int, quick: bool) -> dict:
+    """The TOML mapping of one training run: :func:`variant_mapping`, the seed (quick: a short run)."""
+    from rampmerge.sweep.spec import set_dotted
+
+    mapping = variant_mapping(variant)
     set_dotted(mapping, "ppo.seed", seed)
     if quick:
         mapping["workers"] = 1
