@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from rampmerge.config import ExperimentConfig, experiment_config_of, load_config
 from rampmerge.errors import ConfigError
+from rampmerge.procs import context as worker_context
 from rampmerge.rl.protocol import StepResult
 from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
 from rampmerge.seeding import env_episode_seed
@@ -162,9 +163,9 @@ class MergeCore:
             self._local = SumoMergeEnv(config, env_config)
             _local_owner.append(self)
             return
-        ctx = mp.get_context("spawn")
-        parent, child = ctx.Pipe()
-        proc = ctx.Process(target=_worker, args=(child, config, env_config), daemon=True)
+        # a worker that never imports the user's main: rampmerge.procs (scripts without a main guard, stdin)
+        parent, child = worker_context.Pipe()
+        proc = worker_context.Process(target=_worker, args=(child, config, env_config), daemon=True)
         proc.start()
         child.close()
         self._conn, self._proc = parent, proc

@@ -15,13 +15,13 @@ uses the same seed mapping.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rampmerge.procs import context as worker_context
 from rampmerge.rl.protocol import StepResult
 from rampmerge.seeding import worker_episode_seed
 
@@ -92,7 +92,9 @@ class ParallelMergeEnv:
     """``workers`` envs from ``factory`` (a picklable, module-level callable) in spawned processes."""
 
     def __init__(self, factory: Callable[[], Any], workers: int) -> None:
-        ctx = mp.get_context("spawn")
+        # workers that never import the user's main (rampmerge.procs): a script without a main guard works; a
+        # factory defined in that script makes them import it after all, and then the script needs its guard
+        ctx = worker_context
         self._conns = []
         self._procs = []
         for w in range(workers):

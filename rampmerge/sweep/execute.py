@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from rampmerge.atomic import write_text_atomic
+from rampmerge.procs import context as worker_context
 from rampmerge.sweep.spec import RunPlan
 
 log = logging.getLogger(__name__)
@@ -307,7 +308,9 @@ def run_local(
     start, start-up included). On any exception (Ctrl-C included) the running workers are stopped and the
     exception propagates; their runs have no summary, so they are redone on the next invocation.
     """
-    ctx = multiprocessing.get_context("spawn")
+    # spawned workers that never import the caller's main (rampmerge.procs): `run_evaluation` and sweeps called
+    # from a script without a main guard, from stdin or from a notebook
+    ctx = worker_context
     pending = deque(plans)
     alone: deque[RunPlan] = deque()  # in flight when a reused worker died: re-run in a process of its own
     workers: list[_Worker] = []
