@@ -7,12 +7,14 @@ Heavy modules (libsumo, pandas, torch) are imported inside the command functions
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import importlib
 import logging
 import os
 import re
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
@@ -20,6 +22,7 @@ from rampmerge import __version__
 from rampmerge.atomic import writable_folder
 from rampmerge.control.merge_config import SHIELDS
 from rampmerge.errors import ConfigError, RampmergeError
+from rampmerge.targets import REGISTERED_ONLY_ENV, REGISTERED_ONLY_HELP, registered_only
 from rampmerge.v2x.config import SCHEMES
 
 if TYPE_CHECKING:
@@ -202,14 +205,26 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+POLICY_ACCEPTED = "an exported .npz policy or a checkpoint.pt of rampmerge train"
+"""What ``evaluate --policy`` takes, as its errors say it."""
+
+
 def _npz_policy(policy: str, out: Path) -> str:
-    """``policy`` itself for an exported ``.npz``; a training checkpoint (``.pt``) is exported to
-    ``out/policy.npz`` first (that needs torch; the evaluation itself never does). A fixed path, so that the
-    same command resumes: the path is part of each seed's run identity (beside a digest of the arrays)."""
+    """``policy`` itself for an exported ``.npz``, read and checked here (a missing or damaged file is one line
+    before any worker starts); a training checkpoint (``.pt``) is exported to ``out/policy.npz`` first (that
+    needs torch; the evaluation itself never does). A fixed path, so that the same command resumes: the path is
+    part of each seed's run identity (beside a digest of the arrays)."""
     if not policy.endswith(".pt"):
+        from rampmerge.control.policy_numpy import NumpyPolicy
+        from rampmerge.control.takeover import resolve_policy_path
+
+        found = resolve_policy_path(policy)  # where the episodes will look for it
+        if not found.is_file():
+            raise ConfigError("--policy", policy, f"{POLICY_ACCEPTED} (no such file)")
+        NumpyPolicy.load(found, field="--policy", accepted=POLICY_ACCEPTED)
         return policy
     if not Path(policy).is_file():
-        raise ConfigError("--policy", policy, "an existing .npz policy or checkpoint.pt")
+        raise ConfigError("--policy", policy, f"{POLICY_ACCEPTED} (no such file)")
     try:
         from rampmerge.rl.export import export_checkpoint_npz
     except ImportError:
@@ -242,8 +257,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     check_backend(args.backend, args.address)
     out = _out_dir(args.out)
+    scenario = _experiment_config(args)  # before a checkpoint's export writes out/policy.npz
     policy = _npz_policy(args.policy, out) if args.policy else ""
-    config = evaluation_config(_experiment_config(args), args.controller, policy, args.beliefs, args.shield)
+    config = evaluation_config(scenario, args.controller, policy, args.beliefs, args.shield)
     if args.scheme is not None:
         config = with_scheme(config, args.scheme)
     seeds = list(range(first, first + args.seeds))
@@ -377,6 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--log-beliefs", action="store_true", help="also write beliefs.csv (one row per control instant and pair)"
     )
+    run.add_argument("--registered-only", action="store_true", help=REGISTERED_ONLY_HELP)
     run.set_defaults(func=cmd_run)
 
     nets = sub.add_parser("nets", help="generate the ramp network (plain XML + netconvert)")
@@ -400,6 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--backend", choices=("local", "ray"), default="local", help="env workers: local or Ray actors")
     train.add_argument("--address", help="Ray cluster address HOST:PORT (default: a local Ray instance)")
     train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
+    train.add_argument("--registered-only", action="store_true", help=REGISTERED_ONLY_HELP)
     train.set_defaults(func=cmd_train)
 
     export = sub.add_parser("export", help="export a training checkpoint's actor to .npz (needs torch)")
@@ -425,6 +443,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", required=True, help="folder for evaluation.csv, evaluation_episodes.csv and runs/ "
                     "(rerunning into it skips finished seeds)")  # fmt: skip
     ev.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=SET_HELP)
+    ev.add_argument("--registered-only", action="store_true", help=REGISTERED_ONLY_HELP)
     ev.set_defaults(func=cmd_evaluate)
 
     for module_name in SUBCOMMAND_MODULES:
@@ -438,20 +457,62 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+EXIT_BROKEN_PIPE = 141
+"""Exit status when the reader of stdout went away (``rampmerge ... | head -1``): the shell's 128 + SIGPIPE, what
+a tool killed by SIGPIPE reports; nothing is printed."""
+
+
+@contextlib.contextmanager
+def _registered_only(on: bool) -> Iterator[None]:
+    """``--registered-only``: :data:`~rampmerge.targets.REGISTERED_ONLY_ENV` on for the command and the worker
+    processes it starts (they inherit the environment), restored afterwards."""
+    if not on:
+        yield
+        return
+    previous = os.environ.get(REGISTERED_ONLY_ENV)
+    os.environ[REGISTERED_ONLY_ENV] = "1"
+    try:
+        yield
+    finally:
+        if previous is None:
+            os.environ.pop(REGISTERED_ONLY_ENV, None)
+        else:
+            os.environ[REGISTERED_ONLY_ENV] = previous
+
+
+def _run(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s"
     )
     try:
-        return args.func(args)
+        if hasattr(args, "registered_only"):
+            registered_only()  # RAMPMERGE_REGISTERED_ONLY checked before any work, not at the first config
+        with _registered_only(getattr(args, "registered_only", False)):
+            return args.func(args)
     except RampmergeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command line; a closed stdout (``| head -1``) ends any command quietly (the recipe of the Python
+    docs' note on SIGPIPE: what is still buffered goes to devnull, so the interpreter's own flush at exit
+    cannot fail either)."""
+    try:
+        try:
+            return _run(argv)
+        finally:
+            sys.stdout.flush()  # a line still buffered for a closed pipe fails here, not at interpreter exit
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":  # pragma: no cover

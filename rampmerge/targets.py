@@ -2,13 +2,19 @@
 
 Lazily, so that nothing heavy is imported before a run needs it, and so that a fresh worker process (spawn, or a
 Ray worker) finds the function by import instead of by pickling it.
+
+A config or sweep file may name such a string itself (``runner = "mymod:run"``, ``beliefs.mode = "mymod:make"``):
+loading the file then imports and runs that code, so a file from someone else is as trusted as their script.
+:func:`refuse_unregistered` is the switch for files that are shared: with ``--registered-only`` (``run``,
+``sweep``, ``evaluate``, ``train``) or ``RAMPMERGE_REGISTERED_ONLY=1``, only registered names are accepted.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from rampmerge.errors import ConfigError
@@ -35,3 +41,33 @@ def resolve_target(target: str, field: str, allowed: str = "a 'module:function' 
     if not callable(func):
         raise ConfigError(field, target, f"a function defined in {module_name}")
     return func
+
+
+REGISTERED_ONLY_ENV = "RAMPMERGE_REGISTERED_ONLY"
+"""``1``: refuse code named by a ``"module:function"`` string in a config or sweep file (``0`` or unset: allow).
+``--registered-only`` sets it for the command and its worker processes."""
+REGISTERED_ONLY_HELP = (
+    "refuse a runner or belief provider named as 'module:function' in a config or sweep file (only registered "
+    f"names; also {REGISTERED_ONLY_ENV}=1): for files from someone else"
+)
+
+
+def registered_only() -> bool:
+    """Whether :data:`REGISTERED_ONLY_ENV` is on; a value other than 0 and 1 is an error (a typo must not turn
+    the protection off)."""
+    value = os.environ.get(REGISTERED_ONLY_ENV, "").strip()
+    if value not in ("", "0", "1"):
+        raise ConfigError(REGISTERED_ONLY_ENV, value, "1 (only registered names) or 0")
+    return value == "1"
+
+
+def refuse_unregistered(field: str, value: str, names: Iterable[str]) -> None:
+    """The one-line refusal of a ``"module:function"`` ``value`` of ``field`` while :func:`registered_only`; the
+    caller has checked that ``value`` is none of the registered ``names``."""
+    if is_target(value) and registered_only():
+        raise ConfigError(
+            field,
+            value,
+            f"a registered name ({', '.join(sorted(names))}); 'module:function' code named by a config is refused "
+            f"under --registered-only / {REGISTERED_ONLY_ENV}=1",
+        )

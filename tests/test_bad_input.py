@@ -8,6 +8,7 @@ command). ``timeout=30`` guards against a hang; no timing is asserted. Runs are 
 from __future__ import annotations
 
 import io
+import os
 import re
 import subprocess
 import sys
@@ -74,6 +75,31 @@ def _v2x_config(bler_table: str) -> str:
     return SHORT + f'[beliefs]\nmode = "v2x"\n[v2x.reception]\nbler_table = "{bler_table}"\n'
 
 
+def _policy_sweep(policy: str, grid: str = "") -> str:
+    """An episode sweep of an RL controller on ``policy`` (two seeds: two runs a worker pool would start)."""
+    return (
+        'runner = "episode"\nseeds = [1, 2]\n[base.sim]\nduration_s = 0.2\n[base.merge]\ncontroller = "rl"\n'
+        + (f'policy = "{policy}"\n' if policy else "")
+        + grid
+    )
+
+
+#: A module that marks its import (a file "pwned" in the working folder, which is on the import path of
+#: ``python -m``): a config naming its functions must not get it imported under --registered-only.
+EVIL = """from pathlib import Path
+
+Path("pwned").write_text("imported")
+
+
+def run(config, seed, out_dir):
+    return {"x": 1.0}
+
+
+def provider(context):
+    raise RuntimeError("never to be called")
+"""
+
+
 FILES: dict[str, Callable[[], bytes | str]] = {
     "not_utf8.toml": lambda: b"\xff\xfe[sim]\nduration_s = 0.2\n",
     "utf16.toml": lambda: SHORT.encode("utf-16"),
@@ -106,6 +132,15 @@ FILES: dict[str, Callable[[], bytes | str]] = {
     "policy_text.toml": lambda: _rl_config("text.npz"),
     "policy_wide.toml": lambda: _rl_config("wide.npz"),
     "policy_truncated.toml": lambda: _rl_config("truncated.npz"),
+    "policy.csv": lambda: "sinr_db,bler\n0,1\n10,0.01\n",
+    "sweep_policy_truncated.toml": lambda: _policy_sweep("truncated.npz"),
+    "sweep_policy_missing.toml": lambda: _policy_sweep("missing.npz"),
+    "sweep_policy_grid.toml": lambda: _policy_sweep(
+        "", f'[grid]\n"merge.policy" = ["{REPO / "models" / "ppo_merge.npz"}", "missing.npz"]\n'
+    ),
+    "evil.py": lambda: EVIL,
+    "evil_sweep.toml": lambda: 'runner = "evil:run"\nseeds = [1]\n',
+    "evil_provider.toml": lambda: SHORT + '[beliefs]\nmode = "evil:provider"\n',
     "a_file": lambda: "",
     "prior/keep.txt": lambda: "an earlier result\n",
     "text.pt": lambda: "not a checkpoint\n",
@@ -126,13 +161,20 @@ class Case(NamedTuple):
     field: str
     """What the one error line must name."""
     files: tuple[str, ...] = ()
+    says: tuple[str, ...] = ()
+    """Further text the error line must hold."""
+    never: tuple[str, ...] = ()
+    """Text it must not hold (another layer's wording)."""
+    env: tuple[tuple[str, str], ...] = ()
+    """Environment variables of the command."""
 
 
 def run(config: str, out: str = "out", seed: str = "1") -> tuple[str, ...]:
     return ("run", "--config", config, "--seed", seed, "--out", out)
 
 
-DEMO_SWEEP = str(Path(__file__).resolve().parents[1] / "experiments" / "demo_sweep_quick.toml")
+REPO = Path(__file__).resolve().parents[1]
+DEMO_SWEEP = str(REPO / "experiments" / "demo_sweep_quick.toml")
 
 
 def on_ray(*command: str, address: str) -> tuple[str, ...]:
@@ -265,6 +307,80 @@ CASES: dict[str, Case] = {
         ("train", "--set", "ppo.iterations=2", "--set", "ppo.critic_warmup_iterations=2", "--out", "out"),
         "ppo.critic_warmup_iterations",
     ),
+    # policy files, checked before any worker starts (issue 27): no runs/, no .sweep.lock in --out
+    "evaluate truncated policy": Case(
+        ("evaluate", "--policy", "truncated.npz", "--seeds", "1", "--out", "out"),
+        "--policy",
+        ("truncated.npz",),
+        says=("truncated", ".pt"),
+        never=("BadZipFile",),
+    ),
+    "evaluate missing policy on two workers": Case(
+        ("evaluate", "--policy", "missing.npz", "--jobs", "2", "--seeds", "2", "--out", "prior"),
+        "--policy",
+        ("prior/keep.txt",),
+        says=("'missing.npz'", "no such file"),
+        never=("seed",),
+    ),
+    "evaluate csv as the policy": Case(
+        ("evaluate", "--policy", "policy.csv", "--seeds", "1", "--out", "out"),
+        "--policy",
+        ("policy.csv",),
+        says=("not a .npz archive", ".npz", "checkpoint.pt"),
+        never=("allow_pickle", "pickled", "grid cell", "base config"),
+    ),
+    "evaluate text npz names what is accepted": Case(
+        ("evaluate", "--policy", "text.npz", "--seeds", "1", "--out", "out"),
+        "--policy",
+        ("text.npz",),
+        says=(".npz", "checkpoint.pt"),
+    ),
+    "sweep truncated policy": Case(
+        ("sweep", "sweep_policy_truncated.toml", "--jobs", "2", "--out", "out"),
+        "merge.policy",
+        ("sweep_policy_truncated.toml", "truncated.npz"),
+        says=("sweep_policy_truncated.toml",),
+        never=("cell 0", "seed 1"),
+    ),
+    "sweep missing policy": Case(
+        ("sweep", "sweep_policy_missing.toml", "--jobs", "2", "--out", "prior"),
+        "merge.policy",
+        ("sweep_policy_missing.toml", "prior/keep.txt"),
+        never=("seed 1",),
+    ),
+    "sweep missing policy in a grid cell": Case(
+        ("sweep", "sweep_policy_grid.toml", "--out", "out"),
+        "merge.policy",
+        ("sweep_policy_grid.toml",),
+        says=("grid cell 1",),
+    ),
+    # --registered-only (issue 27): code named by a config is refused before it is imported
+    "sweep registered-only runner": Case(
+        ("sweep", "evil_sweep.toml", "--registered-only", "--out", "out"),
+        "runner",
+        ("evil_sweep.toml", "evil.py"),
+        says=("'evil:run'", "registered"),
+    ),
+    "sweep registered-only runner by the environment": Case(
+        ("sweep", "evil_sweep.toml", "--out", "out"),
+        "runner",
+        ("evil_sweep.toml", "evil.py"),
+        env=(("RAMPMERGE_REGISTERED_ONLY", "1"),),
+    ),
+    "run registered-only provider": Case(
+        (*run("evil_provider.toml"), "--registered-only"),
+        "beliefs.mode",
+        ("evil_provider.toml", "evil.py"),
+        says=("'evil:provider'", "perfect, v2x"),
+    ),
+    "evaluate registered-only provider": Case(
+        ("evaluate", "--controller", "cacc-tp", "--beliefs", "evil:provider", "--registered-only", "--out", "out"),
+        "beliefs.mode",
+        ("evil.py",),
+    ),
+    "registered-only switch misspelt": Case(
+        run("short.toml"), "RAMPMERGE_REGISTERED_ONLY", ("short.toml",), env=(("RAMPMERGE_REGISTERED_ONLY", "yes"),)
+    ),
 }
 
 
@@ -296,6 +412,7 @@ def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, name):
         text=True,
         errors="replace",
         timeout=30,
+        env={**os.environ, **dict(case.env)},
     )
     assert "Traceback" not in done.stdout + done.stderr, done.stderr
     assert done.returncode == 2, (done.returncode, done.stderr)
@@ -303,7 +420,46 @@ def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, name):
     assert len(lines) == 1 and done.stderr.endswith("\n"), done.stderr
     assert lines[0].startswith("error: "), lines[0]
     assert f"{case.field}" in lines[0], lines[0]
+    for text in case.says:
+        assert text in lines[0], (text, lines[0])
+    for text in case.never:
+        assert text not in lines[0], (text, lines[0])
     assert snapshot(tmp_path) == before, "a refused command left something behind"
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("run", "--config", "short.toml", "--seed", "1", "--out", "out"),
+        ("--help",),
+        ("evaluate", "--help"),
+        ("--version",),
+        ("config", "show"),
+    ],
+    ids=lambda argv: " ".join(argv[:2]),
+)
+def test_a_closed_stdout_ends_the_command_quietly(tmp_path, argv):
+    """``rampmerge ... | head -1``: the reader is gone before the command prints; no traceback, no message, the
+    shell's status of a command ended by SIGPIPE (141)."""
+    (tmp_path / "short.toml").write_text(SHORT)
+    read, write = os.pipe()
+    os.close(read)  # the reader went away before the first byte: every write fails with EPIPE
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "rampmerge.cli", *argv],
+            cwd=tmp_path,
+            stdout=write,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=60,
+        )
+    finally:
+        os.close(write)
+    # argparse's own output (--help, --version) swallows the write error and exits 0; a command's ends with 141
+    expected = {0, 141} if argv[-1] in ("--help", "--version") else {141}
+    assert done.stderr == "" and done.returncode in expected, (done.returncode, done.stderr)
+    if argv[0] == "run":  # the run itself finished: only its report had no reader
+        assert (tmp_path / "out" / "summary.csv").is_file()
 
 
 #: (field, the bound, a value just beyond it): every config number has a physical upper bound.

@@ -23,7 +23,7 @@ import numpy as np
 from rampmerge.beliefs.samples import BeliefSamples
 from rampmerge.beliefs.state import BeliefSet, VehicleState
 from rampmerge.errors import ConfigError
-from rampmerge.targets import is_target, resolve_target
+from rampmerge.targets import is_target, refuse_unregistered, resolve_target
 
 if TYPE_CHECKING:  # annotations only: the leaf never imports the layers above it at run time
     from rampmerge.config import ExperimentConfig
@@ -83,8 +83,12 @@ def provider_names() -> list[str]:
 
 
 def is_provider(name: str) -> bool:
-    """Whether ``beliefs.mode = name`` names a provider (registered, or a ``"module:function"`` string)."""
-    return name in BUILTIN_PROVIDERS or name in _registered or is_target(name)
+    """Whether ``beliefs.mode = name`` names a provider (registered, or a ``"module:function"`` string); under
+    ``--registered-only`` a ``"module:function"`` string is the one-line refusal instead."""
+    if name in BUILTIN_PROVIDERS or name in _registered:
+        return True
+    refuse_unregistered("beliefs.mode", name, provider_names())
+    return is_target(name)
 
 
 def provider_factory(name: str) -> ProviderFactory:
@@ -93,6 +97,7 @@ def provider_factory(name: str) -> ProviderFactory:
     if entry is None:
         if not is_target(name):
             raise ConfigError("beliefs.mode", name, "one of " + ", ".join(provider_names()) + ", or 'module:function'")
+        refuse_unregistered("beliefs.mode", name, provider_names())  # a worker of a --registered-only command too
         entry = name
     return resolve_target(entry, "beliefs.mode") if isinstance(entry, str) else entry
 

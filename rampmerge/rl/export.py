@@ -19,6 +19,9 @@ from rampmerge.control.policy_numpy import ACTION_MODES, FORMAT_VERSION, LEGACY_
 from rampmerge.errors import ConfigError
 from rampmerge.rl.models import BetaHead, NetworkConfig, build_actor
 
+MAX_OBS_DIM = 1024
+"""Largest observation a checkpoint may record (the paper's has 9 entries, the extended one 26)."""
+
 
 def _beta_head(actor: nn.Module) -> BetaHead:
     for module in actor.modules():
@@ -184,7 +187,11 @@ def export_checkpoint_npz(
         mode = str(state.get("action_mode", "full"))
         if mode not in ACTION_MODES:
             raise ConfigError(field, str(checkpoint), f"a checkpoint whose action_mode is {' or '.join(ACTION_MODES)}")
-        cfg = NetworkConfig(obs_dim=int(state.get("obs_dim", NetworkConfig.obs_dim)), action_mode=mode)
+        obs_dim = state.get("obs_dim", NetworkConfig.obs_dim)
+        if isinstance(obs_dim, bool) or not isinstance(obs_dim, int) or not 1 <= obs_dim <= MAX_OBS_DIM:
+            # a damaged value would build a wrong actor, or one too large to allocate
+            raise ConfigError(field, str(checkpoint), f"a checkpoint whose obs_dim is an integer 1 .. {MAX_OBS_DIM}")
+        cfg = NetworkConfig(obs_dim=obs_dim, action_mode=mode)
     actor = build_actor(cfg)
     try:
         actor.load_state_dict(state["actor"])

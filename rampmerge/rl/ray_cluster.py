@@ -130,6 +130,8 @@ def connect(address: str | None, num_cpus: int | None, targets: Iterable[str] = 
                     ray.init(address=address, runtime_env=env, logging_level=logging.WARNING)
             except (ConnectionError, RuntimeError, ValueError, TimeoutError) as exc:  # Ray's for a bad address
                 raise ConfigError(field, address, f"a reachable Ray cluster ({type(exc).__name__})") from None
+            if not token_auth_enabled():
+                log.warning(UNAUTHENTICATED_WARNING, address)
         else:
             with _loopback(ray, True):
                 ray.init(
@@ -141,6 +143,23 @@ def connect(address: str | None, num_cpus: int | None, targets: Iterable[str] = 
                     _node_ip_address=LOCALHOST,
                 )
     return True
+
+
+UNAUTHENTICATED_WARNING = (
+    "the Ray cluster at %s runs without token authentication: anyone who can reach its ports can run code on it "
+    "(start it with RAY_AUTH_MODE=token on a private interface: docs/cluster.md)"
+)
+
+
+def token_auth_enabled() -> bool:
+    """Whether this driver, connected to a cluster, talks to it with token authentication: Ray refuses a driver
+    whose mode (``RAY_AUTH_MODE``; token unless set to disabled in Ray 2.61) is not the cluster's, so a connected
+    driver's mode is the cluster's. A Ray without token authentication has none."""
+    try:
+        from ray._private.authentication.authentication_utils import is_token_auth_enabled
+    except ImportError:
+        return False
+    return bool(is_token_auth_enabled())
 
 
 def _is_loopback(address: str) -> bool:

@@ -174,7 +174,10 @@ RUN_KEYS = ("experiment", "policy_sha256")
 
 
 def policy_digest(path: str) -> str | None:
-    """sha256 over the arrays of an exported policy (names, dtypes, shapes, bytes), or None without a file.
+    """sha256 over the arrays of an exported policy (names, dtypes, shapes, bytes), or None without one (``""``).
+
+    The file is found as the episode finds it and checked as it loads it: a missing or unusable one is a
+    :class:`ConfigError` here, at planning in the parent, not one failed run per seed.
 
     Part of every run's identity, so a re-exported or retrained policy at the same path is not taken for
     finished results. The arrays, not the file bytes: ``np.savez`` stamps the zip entries with the export
@@ -184,19 +187,22 @@ def policy_digest(path: str) -> str | None:
 
     import numpy as np
 
+    from rampmerge.control.policy_numpy import EXPORTED, NumpyPolicy
+    from rampmerge.control.takeover import resolve_policy_path
     from rampmerge.errors import ConfigError
 
-    if not path or not Path(path).is_file():
-        return None  # no policy, or a missing one: the episode itself raises the ConfigError
+    if not path:
+        return None
+    found = resolve_policy_path(path)  # where the episode will look for it
+    if not found.is_file():
+        raise ConfigError("merge.policy", path, f"{EXPORTED} (no such file)")
+    NumpyPolicy.load(found)  # foreign, damaged or malformed: one line, in the parent, before any worker
     digest = hashlib.sha256()
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            for name in sorted(data.files):
-                array = data[name]
-                digest.update(f"{name}:{array.dtype.str}:{array.shape}:".encode())
-                digest.update(np.ascontiguousarray(array).tobytes())
-    except (OSError, ValueError) as exc:
-        raise ConfigError("merge.policy", path, f"a .npz policy exported by rampmerge ({exc})") from None
+    with np.load(found, allow_pickle=False) as data:
+        for name in sorted(data.files):
+            array = data[name]
+            digest.update(f"{name}:{array.dtype.str}:{array.shape}:".encode())
+            digest.update(np.ascontiguousarray(array).tobytes())
     return digest.hexdigest()
 
 

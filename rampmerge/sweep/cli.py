@@ -16,6 +16,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from rampmerge.targets import REGISTERED_ONLY_HELP
+
 
 def add_parser(subparsers: Any) -> None:
     """Add the ``sweep`` command to the top-level subparsers."""
@@ -40,6 +42,7 @@ def add_parser(subparsers: Any) -> None:
     )
     p.add_argument("--timeout-s", type=float, default=None, help="per-run time limit in seconds (overrides file)")
     p.add_argument("--quiet", action="store_true", help="no progress bar (for logs); the final line is printed")
+    p.add_argument("--registered-only", action="store_true", help=REGISTERED_ONLY_HELP)
     p.set_defaults(func=cmd_sweep)
 
 

@@ -73,10 +73,21 @@ def resolve_target(target: str) -> Callable[..., Any]:
 
 
 def validate_episode(config: Mapping[str, Any]) -> dict[str, Any]:
-    """Resolve an :class:`~rampmerge.config.ExperimentConfig` mapping (unknown keys and bad values raise)."""
+    """Resolve an :class:`~rampmerge.config.ExperimentConfig` mapping (unknown keys and bad values raise); an RL
+    controller's policy file is read and checked here too, in the parent, so a missing or damaged one is one
+    line before any worker starts (not one failed run per seed)."""
     from rampmerge.config import config_from_dict
 
-    return config_from_dict(dict(config)).to_dict()
+    resolved = config_from_dict(dict(config))
+    if resolved.merge.controller == "rl" and resolved.merge.policy:
+        from rampmerge.control.policy_numpy import EXPORTED, NumpyPolicy
+        from rampmerge.control.takeover import resolve_policy_path
+
+        found = resolve_policy_path(resolved.merge.policy)  # as the episode finds and loads it
+        if not found.is_file():
+            raise ConfigError("merge.policy", resolved.merge.policy, f"{EXPORTED} (no such file)")
+        NumpyPolicy.load(found)
+    return resolved.to_dict()
 
 
 def prepare_episode(configs: list[dict[str, Any]]) -> None:
@@ -174,5 +185,6 @@ def get_runner(name: str) -> RunnerSpec:
     if name in _registered:
         return _registered[name]
     if is_target(name):
+        targets.refuse_unregistered("runner", name, runner_names())
         return RunnerSpec(name=name, run=name)
     raise ConfigError("runner", name, "one of " + ", ".join(runner_names()) + ", or a 'module:function' string")

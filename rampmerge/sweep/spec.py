@@ -256,7 +256,10 @@ def parse_sweep(data: Mapping[str, Any], source: str = "<string>", base_dir: Pat
     runner = data.get("runner", "episode")
     if not isinstance(runner, str):
         raise _err(source, "runner", runner, "a runner name or a 'module:function' string")
-    get_runner(runner)  # unknown names fail here, before anything else
+    try:
+        get_runner(runner)  # unknown (or, under --registered-only, unregistered) names fail here, before anything else
+    except ConfigError as exc:
+        raise _err(source, exc.field, exc.value, exc.allowed) from None
     kwargs["runner"] = runner
     description = data.get("description", "")
     if not isinstance(description, str):
@@ -337,6 +340,12 @@ def _describe(cell: tuple[tuple[str, Any], ...]) -> str:
     return ", ".join(f"{k}={v!r}" for k, v in cell) or "the base config"
 
 
+def _where(source: str, cell_id: int, cell: tuple[tuple[str, Any], ...]) -> str:
+    """Where a bad config is, for its error: the source and, when the file has a grid, the cell (a run of the
+    base config alone, e.g. ``rampmerge evaluate``'s, is named by its source only)."""
+    return f"{source}: grid cell {cell_id} ({_describe(cell)})" if cell else source
+
+
 def plan_runs(spec: SweepSpec) -> list[RunPlan]:
     """Expand and validate every run (cells x seeds), before any run starts.
 
@@ -355,14 +364,10 @@ def plan_runs(spec: SweepSpec) -> list[RunPlan]:
             resolved = validate(config) if validate else config
             canonical = json.dumps(resolved, sort_keys=True, allow_nan=False)
         except ConfigError as exc:
-            raise ConfigError(
-                f"{spec.source}: grid cell {cell_id} ({_describe(cell)}): {exc.field}", exc.value, exc.allowed
-            ) from None
+            raise ConfigError(f"{_where(spec.source, cell_id, cell)}: {exc.field}", exc.value, exc.allowed) from None
         except (TypeError, ValueError) as exc:
             raise ConfigError(
-                f"{spec.source}: grid cell {cell_id} ({_describe(cell)})",
-                config,
-                f"a config of plain TOML values ({exc})",
+                _where(spec.source, cell_id, cell), config, f"a config of plain TOML values ({exc})"
             ) from None
         if canonical in resolved_cells:
             raise ConfigError(

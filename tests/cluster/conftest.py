@@ -1,11 +1,19 @@
 """A real multi-node Ray cluster on this machine (``ray.cluster_utils.Cluster``): a head without CPUs and two
 worker nodes of one CPU each, every node bound to 127.0.0.1, dashboard off, with its own temporary folder,
 home and working directory (so a worker that relied on a folder of the driver's would be seen). Shared by the
-tests of this folder and stopped after them; skipped without Ray."""
+tests of this folder and stopped after them; skipped without Ray.
+
+Every file Ray writes stays under the fixture's own folder (pytest's temporary folder, or a short one under /tmp
+that is removed afterwards when pytest's is too long for Ray's Unix sockets): the nodes' temporary folders, and
+the address file ``ray_current_cluster`` that ``Cluster`` writes into Ray's *default* temporary folder
+(``$RAY_TMPDIR/ray``, pointed here while the cluster runs). Nothing depends on, or is left in, ``/tmp/ray``.
+The test cluster runs without token authentication (``enable_token_auth=False``; docs/cluster.md says why a
+real one must not)."""
 
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
 import sys
 import tempfile
@@ -42,18 +50,43 @@ class LocalCluster:
     """Node name -> its own folder (working directory, home, temporary folder inside)."""
     workers_ids: dict[str, str]
     """Worker node name -> its Ray node id (kept after a test removed the node)."""
+    root: Path
+    """The folder that holds all of the above and Ray's default temporary folder (``root / "ray"``)."""
+
+
+MAX_SOCKET_PATH = 107
+"""Bytes of a Unix socket's path at most. Ray's live at <node tmp>/<session>/sockets/plasma_store[.N], the
+session named session_<date>_<time>_<usec>_<pid> by the process that starts the head: this one."""
+
+
+def socket_tail() -> int:
+    """What follows the fixture's root in the longest socket path of the cluster (a numbered socket at worst)."""
+    return len(f"/head/tmp/session_2026-12-31_23-59-59_999999_{os.getpid()}/sockets/plasma_store.9")
+
+
+def cluster_root(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, bool]:
+    """The folder for all of the cluster's files and whether the fixture must remove it: a folder of pytest's
+    (kept like any test's), or, when that is too long for Ray's sockets, a short new one under /tmp."""
+    root = tmp_path_factory.mktemp("r")
+    if len(os.fsencode(root)) + socket_tail() <= MAX_SOCKET_PATH:
+        return root, False
+    return Path(tempfile.mkdtemp(prefix="rr", dir="/tmp")), True
 
 
 @pytest.fixture(scope="session")
-def local_cluster() -> Iterator[LocalCluster]:
+def local_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LocalCluster]:
     pytest.importorskip("ray")
     from ray.cluster_utils import Cluster
 
-    # short paths: Ray's Unix sockets live under each node's temporary folder (108 bytes at most)
-    root = Path(tempfile.mkdtemp(prefix="rmc-", dir="/tmp"))
+    root, remove_root = cluster_root(tmp_path_factory)
     folders = {name: root / name for name in ("head", "a", "b")}
     for folder in folders.values():
         (folder / "tmp").mkdir(parents=True)
+    # Cluster writes the head's address into Ray's default temporary folder ($RAY_TMPDIR/ray, else /tmp/ray),
+    # which it does not create: point that default into the root for the cluster's lifetime
+    (root / "ray").mkdir()
+    env = pytest.MonkeyPatch()
+    env.setenv("RAY_TMPDIR", str(root))
     common = {"node_ip_address": "127.0.0.1", "include_dashboard": False, "object_store_memory": 80 * 1024**2}
     cluster = None
     try:
@@ -81,7 +114,7 @@ def local_cluster() -> Iterator[LocalCluster]:
                 )
         cluster.wait_for_nodes()
         ids = {name: node.node_id for name, node in workers.items()}
-        yield LocalCluster(cluster, cluster.address, workers, folders, ids)
+        yield LocalCluster(cluster, cluster.address, workers, folders, ids, root)
     finally:
         import ray
 
@@ -89,4 +122,6 @@ def local_cluster() -> Iterator[LocalCluster]:
             ray.shutdown()
         if cluster is not None:
             cluster.shutdown()
-        shutil.rmtree(root, ignore_errors=True)
+        env.undo()
+        if remove_root:
+            shutil.rmtree(root, ignore_errors=True)

@@ -6,7 +6,9 @@ removes a node."""
 from __future__ import annotations
 
 import json
+import logging
 import pickle
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -55,6 +57,56 @@ def assert_no_driver_path(tasks: list[dict], paths: set[str]) -> None:
     blob = pickle.dumps(tasks)
     named = sorted(p for p in paths if p.encode() in blob)
     assert not named, f"task payloads name paths of the driver: {named}"
+
+
+def test_the_cluster_writes_its_address_file_into_its_own_folder_not_tmp_ray(local_cluster):
+    """``Cluster`` writes ``ray_current_cluster`` into Ray's default temporary folder: the fixture's, so the tests
+    neither need a /tmp/ray an earlier Ray made nor leave one behind for a later ``ray.init()`` to connect to."""
+    address_file = local_cluster.root / "ray" / "ray_current_cluster"
+    assert address_file.read_text() == local_cluster.address
+    shared = Path("/tmp/ray/ray_current_cluster")  # another Ray of this machine's may have written one: not ours
+    assert not shared.exists() or shared.read_text().strip() != local_cluster.address
+
+
+ONE_EPISODE = 'runner = "episode"\nseeds = [1]\n[base.sim]\nduration_s = 0.5\n'
+
+
+def test_a_cluster_without_token_authentication_is_warned_about_once(tmp_path, local_cluster, caplog, monkeypatch):
+    """The test cluster runs without authentication (RAY_AUTH_MODE=disabled, set by Cluster in this process):
+    connecting to it by --address says so in one warning line, once per command; a cluster with token
+    authentication gets none."""
+    from rampmerge.rl import ray_cluster
+
+    path = tmp_path / "one.toml"  # not the "where" runner: its record of attempts on each node is the last test's
+    path.write_text(ONE_EPISODE)
+    with caplog.at_level(logging.WARNING, logger="rampmerge"):
+        result = run_sweep(load_sweep(path), tmp_path / "ray", backend="ray", address=local_cluster.address)
+    assert result.n_ok == 1
+    warned = [r.getMessage() for r in caplog.records if "authentication" in r.getMessage()]
+    assert warned == [ray_cluster.UNAUTHENTICATED_WARNING % local_cluster.address]
+    assert "anyone who can reach its ports can run code on it" in warned[0]
+    caplog.clear()
+    monkeypatch.setattr(ray_cluster, "token_auth_enabled", lambda: True)
+    with caplog.at_level(logging.WARNING, logger="rampmerge"):
+        run_sweep(load_sweep(path), tmp_path / "ray2", backend="ray", address=local_cluster.address)
+    assert not [r for r in caplog.records if "authentication" in r.getMessage()]
+
+
+def test_the_command_line_prints_the_authentication_warning_as_one_line_once(tmp_path, local_cluster):
+    path = tmp_path / "one.toml"
+    path.write_text(ONE_EPISODE)
+    argv = ["sweep", str(path), "--out", str(tmp_path / "out"), "--quiet", "--backend", "ray"]
+    done = subprocess.run(
+        [sys.executable, "-m", "rampmerge.cli", *argv, "--address", local_cluster.address],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 0, done.stderr
+    warned = [line for line in done.stderr.splitlines() if "authentication" in line]
+    assert len(warned) == 1, done.stderr
+    assert warned[0].startswith("WARNING ") and local_cluster.address in warned[0], warned[0]
 
 
 def test_sweep_on_the_cluster_matches_local_byte_for_byte_and_resumes(tmp_path, local_cluster, monkeypatch):

@@ -55,6 +55,12 @@ def run_sumo_missing_net(config: dict[str, Any], seed: int, out_dir: Path) -> di
     return {"value": 1.0}
 
 
+def refusing_provider(context: Any) -> Any:
+    """A belief provider (``beliefs.mode = "sweep_test_runners:refusing_provider"``) that refuses every run when
+    the episode builds it: bad input that only a worker finds."""
+    raise ConfigError("beliefs.mode", "sweep_test_runners:refusing_provider", "a provider that accepts this run")
+
+
 def register() -> None:
     register_runner(
         RunnerSpec(name="toy", run="sweep_test_runners:run_toy", validate="sweep_test_runners:validate_toy")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,7 @@ import pytest
 
 from rampmerge.cli import main
 from rampmerge.config import ExperimentConfig, load_config
+from rampmerge.errors import ConfigError
 from rampmerge.sim.evaluate import (
     aggregate,
     evaluate_seed,
@@ -25,6 +27,8 @@ from rampmerge.sim.evaluate import (
 from rampmerge.sweep.spec import run_id
 
 TABLES = ("evaluation_episodes.csv", "evaluation.csv")
+HERE = Path(__file__).resolve().parent
+POLICY = HERE.parents[1] / "models" / "ppo_merge.npz"
 
 
 @pytest.fixture
@@ -75,14 +79,26 @@ def test_rerun_skips_finished_seeds_and_redoes_a_lost_one(tmp_path: Path, short_
 
 
 def test_a_workers_config_error_is_one_line_and_exit_2_without_hanging(tmp_path: Path, short_config: Path):
-    # the policy file is only opened by the episode, inside a worker process: the error must cross back
-    argv = [sys.executable, "-m", "rampmerge.cli", "evaluate", "--policy", str(tmp_path / "missing.npz")]
+    # a belief provider that refuses the run when the episode builds it, inside a worker process: the error must
+    # cross back (a missing policy file no longer gets this far: the parent reads it before any worker starts)
+    provider = "sweep_test_runners:refusing_provider"
+    argv = [sys.executable, "-m", "rampmerge.cli", "evaluate", "--controller", "cacc-tp", "--beliefs", provider]
     argv += ["--seeds", "4", "--jobs", "2", "--config", str(short_config), "--out", str(tmp_path / "out")]
-    done = subprocess.run(argv, capture_output=True, text=True, timeout=120, check=False)  # the hang guard
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run(argv, capture_output=True, text=True, timeout=120, check=False, env=env)  # the hang guard
     assert done.returncode == 2, done.stderr
     assert done.stderr.startswith("error: ") and done.stderr.count("\n") == 1, done.stderr
-    assert "missing.npz" in done.stderr and "ConfigError" in done.stderr
+    assert "refusing_provider" in done.stderr and "ConfigError" in done.stderr and "seed" in done.stderr
     assert not (tmp_path / "out" / "evaluation.csv").exists()
+
+
+def test_a_missing_policy_is_refused_in_the_parent_before_any_worker(tmp_path: Path, short_config: Path, capsys):
+    out = tmp_path / "out"
+    argv = ["evaluate", "--policy", str(tmp_path / "missing.npz"), "--seeds", "4", "--jobs", "2"]
+    assert main([*argv, "--config", str(short_config), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--policy" in err and "missing.npz" in err and "seed" not in err
+    assert not out.exists()  # no runs/, no .sweep.lock
 
 
 def test_bad_jobs_and_chunk_are_one_line_errors(tmp_path: Path, short_config: Path, capsys):
@@ -93,14 +109,21 @@ def test_bad_jobs_and_chunk_are_one_line_errors(tmp_path: Path, short_config: Pa
 
 
 def test_a_policys_run_identity_follows_its_arrays_not_its_file_bytes(tmp_path: Path):
-    w, b = np.arange(6, dtype=np.float32).reshape(2, 3), np.zeros(2, dtype=np.float32)
-    np.savez(tmp_path / "a.npz", W0=w, b0=b)
-    np.savez(tmp_path / "b.npz", b0=b, W0=w)  # the same policy, other bytes (as a re-export's zip stamps)
-    np.savez(tmp_path / "c.npz", W0=w + 1, b0=b)  # retrained
+    with np.load(POLICY) as data:
+        arrays = {name: data[name] for name in data.files}
+    np.savez(tmp_path / "a.npz", **arrays)
+    np.savez(tmp_path / "b.npz", **dict(reversed(arrays.items())))  # the same policy, other bytes (entry order)
+    np.savez(tmp_path / "c.npz", **{**arrays, "b0": arrays["b0"] + 1})  # retrained
     assert (tmp_path / "a.npz").read_bytes() != (tmp_path / "b.npz").read_bytes()
     assert policy_digest(str(tmp_path / "a.npz")) == policy_digest(str(tmp_path / "b.npz")) is not None
     assert policy_digest(str(tmp_path / "c.npz")) != policy_digest(str(tmp_path / "a.npz"))
-    assert policy_digest(str(tmp_path / "missing.npz")) is None and policy_digest("") is None
+    assert policy_digest("") is None
+    with pytest.raises(ConfigError) as info:  # read in the parent at planning: refused there, not in each worker
+        policy_digest(str(tmp_path / "missing.npz"))
+    assert info.value.field == "merge.policy"
+    np.savez(tmp_path / "partial.npz", W0=arrays["W0"], b0=arrays["b0"])  # not a whole exported policy
+    with pytest.raises(ConfigError, match="format_version"):
+        policy_digest(str(tmp_path / "partial.npz"))
 
     def identity(policy: Path) -> str:
         config = evaluation_config(ExperimentConfig(), "rl", str(tmp_path / "policy.npz"), None)
