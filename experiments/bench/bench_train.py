@@ -24,6 +24,7 @@ from pathlib import Path
 
 import torch
 
+import rampmerge.rl.train_sumo  # noqa: F401  first: it pins torch's CPU kernels before TorchRL computes at import
 from rampmerge.config_io import from_mapping
 from rampmerge.rl.ppo import PROGRESS_NAME
 from rampmerge.rl.train_sumo import POLICY_NAME, TrainConfig, train_from_config
@@ -74,6 +75,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  ratio torchrl / slots: {ratio:.3f} (target <= {TARGET_RATIO})")
     print(f"  same progress.csv and policy.npz: {same}")
     if not same:
+        (rows_a, policy_a), (rows_b, policy_b) = got["slots"], got["torchrl"]
+        columns = sorted({k for a, b in zip(rows_a, rows_b, strict=False) for k in a if a[k] != b.get(k)})
+        print(f"  differing progress.csv columns: {', '.join(columns) or 'none'} (rows {len(rows_a)} vs {len(rows_b)})")
+        print(f"  same policy.npz: {policy_a == policy_b}")
         print("error: the two collector paths trained differently", file=sys.stderr)
         return 1
     return 0

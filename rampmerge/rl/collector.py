@@ -29,7 +29,7 @@ from torchrl.envs.utils import ExplorationType
 from rampmerge.rl.cursor import EnvCursor, Rollout
 from rampmerge.rl.models import ACTION_KEY, LOG_PROB_KEY, NetworkConfig
 from rampmerge.rl.protocol import OUTCOMES
-from rampmerge.rl.torchrl_env import OBS_F64_KEY, OUTCOME_KEY, RETURN_KEY, VALID_KEY, MergeTorchEnv
+from rampmerge.rl.torchrl_env import OBS_F64_KEY, OUTCOME_KEY, RETURN_KEY, START_LEVEL_KEY, VALID_KEY, MergeTorchEnv
 
 __all__ = ["MergeTorchEnv", "SlotEnv", "collect_with_collector", "rollout_from_data", "run_collector"]
 
@@ -112,7 +112,9 @@ def rollout_from_data(data: TensorDictBase, wall_s: float = 0.0) -> Rollout:
     }
     outcome = tm(("next", OUTCOME_KEY))
     returns = tm(("next", RETURN_KEY))
+    start_level = tm(("next", START_LEVEL_KEY))
     t_idx, s_idx = np.nonzero(outcome >= 0)  # time-major, slot order within a step: collect()'s order
+    first = [(t, s) for t, s in zip(t_idx, s_idx, strict=True) if start_level[t, s] >= 0]
     return Rollout(
         arrays=arrays,
         valid=tm(VALID_KEY),
@@ -120,6 +122,7 @@ def rollout_from_data(data: TensorDictBase, wall_s: float = 0.0) -> Rollout:
         outcomes=[OUTCOMES[outcome[t, s]] for t, s in zip(t_idx, s_idx, strict=True)],
         env_steps=int(data.shape[-1]),
         wall_s=wall_s,
+        first_vehicles=[(bool(start_level[t, s]), OUTCOMES[outcome[t, s]]) for t, s in first],
     )
 
 

@@ -28,7 +28,7 @@ class Rollout:
     wall_s: float
     first_vehicles: list[tuple[bool, str]] = field(default_factory=list)
     """(started level, outcome) of every first ramp vehicle of an episode that finished in the collection (from
-    the env's ``start_first`` / ``start_level`` flags; empty when the env or the collector has none)."""
+    the env's ``start_first`` / ``start_level`` flags, through either rollout path; empty when the env has none)."""
 
 
 class EnvCursor:

@@ -195,7 +195,8 @@ def collect(actor: torch.nn.Module, cursor: EnvCursor, frames: int) -> Rollout:
 def level_start_columns(first_vehicles: list[tuple[bool, str]]) -> dict[str, float]:
     """The level start's progress columns: the share of the iteration's finished first ramp vehicles (one per
     episode) that started level (``level_start_share``), and the collision rate of those that did
-    (``level_start_collision_rate``); nan where there is none to count (the TorchRL collector carries no flags)."""
+    (``level_start_collision_rate``); nan where there is none to count (an env without the flags, e.g. the
+    kinematic test bed)."""
     level = [outcome for is_level, outcome in first_vehicles if is_level]
     share = len(level) / len(first_vehicles) if first_vehicles else np.nan
     collisions = level.count("collision") / len(level) if level else np.nan

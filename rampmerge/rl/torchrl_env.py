@@ -25,8 +25,11 @@ leading dimension.
 * ``observation`` (float32, the actor's input) and ``observation_f64`` (the env's own float64 numbers) ``[S, 9]``,
   ``valid`` (bool ``[S]``: the slot holds a controlled vehicle; other rows are padding), ``reward`` (float64
   ``[S, 1]``), ``done`` / ``terminated`` / ``truncated`` (``[S, 1]``, set only where a valid slot's vehicle
-  finished), next-only ``outcome`` (index into :data:`~rampmerge.rl.protocol.OUTCOMES`, -1 for none) and
-  ``vehicle_return`` (the finished vehicle's unscaled return).
+  finished), next-only ``outcome`` (index into :data:`~rampmerge.rl.protocol.OUTCOMES`, -1 for none),
+  ``vehicle_return`` (the finished vehicle's unscaled return) and ``start_level`` (the episode's first ramp
+  vehicle finished here: 1 if it started level with a main-road vehicle, 0 if not; -1 elsewhere: the
+  ``start_first`` / ``start_level`` flags of :mod:`rampmerge.rl.sumo_env`, which the trainer's
+  ``level_start_share`` / ``level_start_collision_rate`` columns count).
 
 Seeds: episode k of seed s resets the SUMO env with :func:`rampmerge.seeding.cursor_episode_seed` ``(s, k)``,
 PPO's own episode stream; :meth:`~torchrl.envs.EnvBase.set_seed` restarts that stream at episode 0 of the new
@@ -54,7 +57,7 @@ Why the design is as it is:
   vehicle), not the next decision's.
 * :func:`~rampmerge.rl.ppo.collect` stores the env's float64 arrays, so bit parity needs them:
   ``observation_f64`` rides next to the actor's float32 ``observation`` and the reward spec is float64.
-  ``outcome`` and ``vehicle_return`` are next-only information; at the root they are cleared.
+  ``outcome``, ``vehicle_return`` and ``start_level`` are next-only information; at the root they are cleared.
 * Episode stream: ``_step`` moves to the next episode at ``episode_over``, as ``collect`` does. ``collect``
   skips an episode state with no valid slot lazily (only when it needs another frame), and the actor must
   not be sampled on such a state (it would draw from torch's generator). A full ``reset`` (no ``_reset``
@@ -80,7 +83,7 @@ from rampmerge.errors import ConfigError
 from rampmerge.rl.cursor import EnvCursor
 from rampmerge.rl.models import ACTION_KEY, OBS_KEY, NetworkConfig
 from rampmerge.rl.protocol import OUTCOMES
-from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
+from rampmerge.rl.sumo_env import START_FIRST, START_LEVEL, SumoEnvConfig, SumoMergeEnv
 
 #: The env's float64 observation (``observation`` is its float32 cast, the actor's input).
 OBS_F64_KEY = "observation_f64"
@@ -89,6 +92,8 @@ VALID_KEY = "valid"
 OUTCOME_KEY = "outcome"
 #: Unscaled return of a vehicle that finished in the step, 0 elsewhere (next-only).
 RETURN_KEY = "vehicle_return"
+#: The episode's first ramp vehicle finished in the step: 1 if it started level, 0 if not; -1 elsewhere (next-only).
+START_LEVEL_KEY = "start_level"
 #: ``full``: action (a, delta); ``lateral_only``: action delta, a from SUMO's CACC.
 ACTION_MODES = ("full", "lateral_only")
 _NO_OUTCOME = -1
@@ -154,6 +159,7 @@ class MergeTorchEnv(EnvBase):
                 VALID_KEY: Categorical(2, shape=(s,), dtype=torch.bool),
                 OUTCOME_KEY: Unbounded(shape=(s,), dtype=torch.int64),
                 RETURN_KEY: Unbounded(shape=(s,), dtype=torch.float64),
+                START_LEVEL_KEY: Unbounded(shape=(s,), dtype=torch.int64),
             },
             shape=(s,),
         )
@@ -178,6 +184,7 @@ class MergeTorchEnv(EnvBase):
             VALID_KEY: torch.tensor(cur.valid, dtype=torch.bool),
             OUTCOME_KEY: torch.full((s,), _NO_OUTCOME, dtype=torch.int64),
             RETURN_KEY: torch.zeros(s, dtype=torch.float64),
+            START_LEVEL_KEY: torch.full((s,), _NO_OUTCOME, dtype=torch.int64),
         }
 
     def _reset(self, tensordict: TensorDictBase | None, **kwargs: object) -> TensorDictBase:
@@ -228,8 +235,12 @@ class MergeTorchEnv(EnvBase):
         finished = terminated | truncated
         cur.returns += reward
         outcome = np.full(cur.env.n_slots, _NO_OUTCOME, dtype=np.int64)
+        start_level = np.full(cur.env.n_slots, _NO_OUTCOME, dtype=np.int64)
         for i in np.nonzero(finished)[0]:
             outcome[i] = OUTCOMES.index(res.outcome[i] or "timeout")
+            flags = res.terms[i] if res.terms else {}
+            if flags.get(START_FIRST):  # as collect() reads them
+                start_level[i] = int(bool(flags.get(START_LEVEL)))
         vehicle_return = np.where(finished, cur.returns, 0.0)
         cur.returns[finished] = 0.0
         if res.episode_over:
@@ -248,6 +259,7 @@ class MergeTorchEnv(EnvBase):
                 VALID_KEY: torch.tensor(valid, dtype=torch.bool),
                 OUTCOME_KEY: torch.from_numpy(outcome),
                 RETURN_KEY: torch.from_numpy(vehicle_return.astype(np.float64)),
+                START_LEVEL_KEY: torch.from_numpy(start_level),
                 "reward": col(reward.astype(np.float64)),
                 "terminated": col(terminated),
                 "truncated": col(truncated),

@@ -23,13 +23,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from rampmerge.atomic import write_text_atomic
-from rampmerge.config import ExperimentConfig
-from rampmerge.config_io import require, to_mapping
-from rampmerge.rl.parallel_env import ParallelMergeEnv, _AutoReset
-from rampmerge.rl.ppo import PPOConfig
-from rampmerge.rl.ray_cluster import check_backend
-from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
+from rampmerge.rl.cpu_kernels import pin_cpu_kernels
+
+# Before anything imports torch (rampmerge.rl.ppo below): torch's CPU kernels and MKL's branch are read once, at
+# their first use, and differ between CPUs in the last bits unless pinned; pinned, a training run gives the same
+# bytes on any x86-64 CPU (rampmerge.rl.cpu_kernels has why and what; RAMPMERGE_CPU_KERNELS=native opts out).
+pin_cpu_kernels()
+
+from rampmerge.atomic import write_text_atomic  # noqa: E402
+from rampmerge.config import ExperimentConfig  # noqa: E402
+from rampmerge.config_io import require, to_mapping  # noqa: E402
+from rampmerge.rl.parallel_env import ParallelMergeEnv, _AutoReset  # noqa: E402
+from rampmerge.rl.ppo import PPOConfig  # noqa: E402
+from rampmerge.rl.ray_cluster import check_backend  # noqa: E402
+from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv  # noqa: E402
 
 POLICY_NAME = "policy.npz"
 CONFIG_NAME = "train_config.toml"
@@ -89,6 +96,7 @@ def train_from_config(
 
     check_backend(backend, address)
     from rampmerge.rl import ppo
+    from rampmerge.rl.cpu_kernels import warn_if_unpinned
     from rampmerge.rl.export import check_init_policy, export_actor_npz, policy_metadata
     from rampmerge.rl.policy_shape import network_for, observation_spec
 
@@ -100,6 +108,7 @@ def train_from_config(
     if cfg.ppo.init_policy:  # before any env starts or file is written
         check_init_policy(cfg.ppo.init_policy, network, observation)
 
+    warn_if_unpinned()
     out_dir.mkdir(parents=True, exist_ok=True)
     policy = out_dir / POLICY_NAME
 
