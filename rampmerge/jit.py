@@ -1,8 +1,9 @@
-"""The one way the radio layer compiles its kernels: numba ``njit`` with an on-disk cache that may fail.
+"""The one way the toolkit compiles: numba ``njit`` with an on-disk cache that may fail.
 
-Only the sidelink kernels import this module (and so numba); commands that never build a sidelink engine never load
-it. Every kernel is compiled without ``parallel`` and without ``fastmath``: results are the same bytes for any job
-count, and the summation orders written in the kernels are the ones executed.
+The sidelink kernels (``rampmerge/v2x/kernel_*.py``) and :mod:`rampmerge.detmath`'s compiled functions use it; numba
+loads with the first of them a process calls, never on import. Every kernel is compiled without ``parallel`` and
+without ``fastmath``: results are the same bytes for any job count, the summation orders written in the kernels
+are the ones executed, and no ``a * b + c`` becomes an FMA (whose use would depend on the CPU).
 
 Why a wrapper: ``njit(cache=True)`` raises at decoration time when no cache directory is writable (a read-only
 install with ``NUMBA_CACHE_DIR`` unset or unwritable), and a failing cache write would raise inside a run. Here the
@@ -26,13 +27,13 @@ logger = logging.getLogger(__name__)
 
 @functools.cache
 def _kernel_sources_stamp() -> tuple:
-    """(name, mtime, size) of every kernel module and this one.
+    """(name, mtime, size) of every kernel module, this one and rampmerge/detmath.py (compiled into the kernels).
 
     numba stamps a cached function with its own file only, but a kernel inlines the kernels it calls from sibling
     modules: editing kernel_math.py would leave kernel_block.py's cached callers stale. Stamping every cache entry
     with all kernel sources invalidates them together."""
     here = Path(__file__).resolve().parent
-    files = sorted([*here.glob("kernel_*.py"), Path(__file__).resolve()])
+    files = sorted([*(here / "v2x").glob("kernel_*.py"), Path(__file__).resolve(), here / "detmath.py"])
     return tuple((f.name, f.stat().st_mtime, f.stat().st_size) for f in files)
 
 
@@ -49,7 +50,7 @@ class _TolerantCache(FunctionCache):
     def load_overload(self, sig: Any, target_context: Any) -> Any:
         try:
             return super().load_overload(sig, target_context)
-        except OSError as exc:  # a cache file that vanished or cannot be read: compile instead
+        except Exception as exc:  # a cache file that vanished, cannot be read or unpickled: compile instead
             logger.info("numba cache not readable for %s (%s); compiling in memory", self._name, exc)
             return None
 

@@ -36,7 +36,7 @@ def describe(values: Sequence[float], level: float = 0.95) -> dict[str, float]:
     mean = math.fsum(values) / n
     if n == 1:
         return {"n": 1, "mean": mean, "std": nan, "ci95_half_width": nan, "ci95_low": nan, "ci95_high": nan}
-    std = math.sqrt(math.fsum((v - mean) ** 2 for v in values) / (n - 1))
+    std = math.sqrt(math.fsum((v - mean) * (v - mean) for v in values) / (n - 1))  # not ** 2: pow is the CPU's
     half = t_quantile(0.5 + level / 2.0, n - 1) * std / math.sqrt(n)
     return {
         "n": n,

@@ -49,7 +49,7 @@ def insertion_gap_m(
     """Net gap (after minGap) for a follower at ``v_follower_mps + speed_margin_mps`` behind its leader:
     headway plus the difference of braking distances at the comfortable decel."""
     v_f = v_follower_mps + speed_margin_mps
-    closing = np.maximum(0.0, v_f**2 - v_leader_mps**2) / (2.0 * vehicle.decel_mps2)
+    closing = np.maximum(0.0, v_f * v_f - v_leader_mps * v_leader_mps) / (2.0 * vehicle.decel_mps2)
     return v_f * vehicle.headway_s + closing
 
 

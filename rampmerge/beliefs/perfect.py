@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from rampmerge import detmath
 from rampmerge.beliefs.provider import BeliefProvider, ProviderContext
 from rampmerge.beliefs.samples import BeliefSamples
 from rampmerge.beliefs.state import Belief, BeliefSet, VehicleState
@@ -24,7 +25,7 @@ class PerfectBeliefs:
     def update(self, time_s: float, truth: Mapping[str, VehicleState]) -> None:
         ids = list(truth)
         xy = np.array([(s.x_m, s.y_m) for s in truth.values()]).reshape(-1, 2)
-        distance = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        distance = detmath.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
         zeros = np.zeros_like(distance)
         pair = ~np.eye(len(ids), dtype=bool)
         # the believed position is the true one: the log's believed_x_m, believed_y_m repeat each target's truth

@@ -28,6 +28,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rampmerge import detmath
 from rampmerge.config_io import require
 
 SteeringLaw = Literal["tan", "linear"]
@@ -128,7 +129,7 @@ def applied_steer_rad(command_rad: ArrayLike, previous_rad: ArrayLike, config: B
 def yaw_rate_radps(speed_mps: ArrayLike, steer_rad: ArrayLike, config: BicycleConfig) -> FloatArray:
     """dPhi/dt = v tan(delta) / L ("tan") or v delta / L ("linear")."""
     steer = np.asarray(steer_rad, dtype=np.float64)
-    curvature = np.tan(steer) if config.steering_law == "tan" else steer
+    curvature = detmath.tan(steer) if config.steering_law == "tan" else steer
     return np.asarray(speed_mps, dtype=np.float64) * curvature / config.wheelbase_m
 
 
@@ -139,8 +140,8 @@ def step(state: BicycleState, accel_mps2: ArrayLike, steer_rad: ArrayLike, confi
     dt = config.step_s
     v = state.speed_mps
     return BicycleState(
-        x_m=state.x_m + v * np.cos(state.heading_rad) * dt,
-        y_m=state.y_m + v * np.sin(state.heading_rad) * dt,
+        x_m=state.x_m + v * detmath.cos(state.heading_rad) * dt,
+        y_m=state.y_m + v * detmath.sin(state.heading_rad) * dt,
         speed_mps=np.clip(v + accel * dt, config.min_speed_mps, config.max_speed_mps),
         heading_rad=state.heading_rad + yaw_rate_radps(v, steer, config) * dt,
         steer_rad=np.broadcast_to(steer, v.shape).astype(np.float64),
@@ -149,7 +150,7 @@ def step(state: BicycleState, accel_mps2: ArrayLike, steer_rad: ArrayLike, confi
 
 def front_axle_y(y_rear_m: ArrayLike, heading_rad: ArrayLike, wheelbase_m: float) -> FloatArray:
     """y_f = y_r + L sin(Phi), the paper's front-wheel y."""
-    return np.asarray(y_rear_m, dtype=np.float64) + wheelbase_m * np.sin(np.asarray(heading_rad, dtype=np.float64))
+    return np.asarray(y_rear_m, dtype=np.float64) + wheelbase_m * detmath.sin(np.asarray(heading_rad, dtype=np.float64))
 
 
 def _forward_offset_m(length_m: float, wheelbase_m: float) -> float:
@@ -163,7 +164,9 @@ def front_bumper_from_rear_axle(
     """SUMO's reported position (front-bumper centre) of a rear-axle pose."""
     d = _forward_offset_m(length_m, wheelbase_m)
     phi = np.asarray(heading_rad, dtype=np.float64)
-    return np.asarray(x_m, dtype=np.float64) + d * np.cos(phi), np.asarray(y_m, dtype=np.float64) + d * np.sin(phi)
+    return np.asarray(x_m, dtype=np.float64) + d * detmath.cos(phi), np.asarray(
+        y_m, dtype=np.float64
+    ) + d * detmath.sin(phi)
 
 
 def rear_axle_from_front_bumper(
@@ -172,7 +175,9 @@ def rear_axle_from_front_bumper(
     """Inverse of :func:`front_bumper_from_rear_axle`."""
     d = _forward_offset_m(length_m, wheelbase_m)
     phi = np.asarray(heading_rad, dtype=np.float64)
-    return np.asarray(x_m, dtype=np.float64) - d * np.cos(phi), np.asarray(y_m, dtype=np.float64) - d * np.sin(phi)
+    return np.asarray(x_m, dtype=np.float64) - d * detmath.cos(phi), np.asarray(
+        y_m, dtype=np.float64
+    ) - d * detmath.sin(phi)
 
 
 def body_centre_from_rear_axle(
@@ -181,9 +186,9 @@ def body_centre_from_rear_axle(
     """Centre of the body rectangle (L / 2 ahead of the rear axle with even overhangs): the collision box centre."""
     phi = np.asarray(heading_rad, dtype=np.float64)
     half = 0.5 * wheelbase_m
-    return np.asarray(x_m, dtype=np.float64) + half * np.cos(phi), np.asarray(y_m, dtype=np.float64) + half * np.sin(
-        phi
-    )
+    return np.asarray(x_m, dtype=np.float64) + half * detmath.cos(phi), np.asarray(
+        y_m, dtype=np.float64
+    ) + half * detmath.sin(phi)
 
 
 def lateral_accel_mps2(speed_mps: ArrayLike, steer_rad: ArrayLike, config: BicycleConfig) -> FloatArray:

@@ -29,6 +29,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rampmerge import detmath
 from rampmerge.config_io import require
 from rampmerge.nets.geometry import RampGeometry
 
@@ -48,7 +49,7 @@ def box_corners(
     cx, cy, phi, length, width = np.broadcast_arrays(
         *(np.asarray(a, dtype=np.float64) for a in (centre_x_m, centre_y_m, heading_rad, length_m, width_m))
     )
-    c, s = np.cos(phi), np.sin(phi)
+    c, s = detmath.cos(phi), detmath.sin(phi)
     hl, hw = 0.5 * length, 0.5 * width
     local = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])  # (+-l/2, +-w/2) signs
     lx = local[:, 0] * hl[..., None]
@@ -64,7 +65,7 @@ def _edge_normals(corners: FloatArray) -> FloatArray:
     e1 = corners[..., 2, :] - corners[..., 1, :]
     edges = np.stack([e0, e1], axis=-2)
     normals = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
-    return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+    return normals / detmath.hypot(normals[..., 0], normals[..., 1])[..., None]
 
 
 def polygons_overlap(corners_a: ArrayLike, corners_b: ArrayLike) -> BoolArray:
@@ -76,8 +77,9 @@ def polygons_overlap(corners_a: ArrayLike, corners_b: ArrayLike) -> BoolArray:
     b = np.asarray(corners_b, dtype=np.float64)
     a, b = np.broadcast_arrays(a, b)
     axes = np.concatenate([_edge_normals(a), _edge_normals(b)], axis=-2)  # (..., 4, 2)
-    proj_a = np.einsum("...kc,...jc->...kj", axes, a)  # (..., axis, corner)
-    proj_b = np.einsum("...kc,...jc->...kj", axes, b)
+    # (..., axis, corner), written out: einsum's inner loops fuse a * b + c on FMA CPUs
+    proj_a = axes[..., :, None, 0] * a[..., None, :, 0] + axes[..., :, None, 1] * a[..., None, :, 1]
+    proj_b = axes[..., :, None, 0] * b[..., None, :, 0] + axes[..., :, None, 1] * b[..., None, :, 1]
     # Tolerance: rounding of the projections must not turn exactly touching boxes into overlapping ones.
     tol = 1e-9 * (1.0 + np.maximum(np.abs(proj_a).max(axis=-1), np.abs(proj_b).max(axis=-1)))
     separated = (proj_a.max(axis=-1) <= proj_b.min(axis=-1) + tol) | (proj_b.max(axis=-1) <= proj_a.min(axis=-1) + tol)

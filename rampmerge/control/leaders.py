@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 from rampmerge.beliefs.state import BeliefSet
 from rampmerge.control.cacc import FollowRequest
+from rampmerge.detmath import scalar
 from rampmerge.nets.frame import LaneInfo, NetFrame
 from rampmerge.nets.geometry import MAIN_OUT
 
@@ -88,7 +89,7 @@ def look_ahead_m(
 
 def _axis(lane: LaneInfo) -> tuple[float, float, float, float]:
     (x0, y0), (x1, y1) = lane.start_xy, lane.end_xy
-    n = math.hypot(x1 - x0, y1 - y0) or 1.0
+    n = scalar.hypot(x1 - x0, y1 - y0) or 1.0
     return x0, y0, (x1 - x0) / n, (y1 - y0) / n
 
 

@@ -41,6 +41,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rampmerge import detmath
 from rampmerge.config_io import require
 from rampmerge.nets.geometry import RampGeometry
 
@@ -240,7 +241,7 @@ class Kinematics:
 
     @property
     def longitudinal_speed_mps(self) -> FloatArray:
-        return self.speed_mps * np.cos(self.heading_rad)
+        return self.speed_mps * detmath.cos(self.heading_rad)
 
 
 @dataclass(frozen=True)
@@ -305,7 +306,7 @@ def build_observation(
     ``steer_rad``: the egos' applied steering angles (the extended set's last entry, divided by 15 degrees)."""
     nb = find_neighbours(egos, others, self_index, cfg.sensing_range_m)
     r = cfg.sensing_range_m
-    y_f = egos.y_m + cfg.wheelbase_m * np.sin(egos.heading_rad)
+    y_f = egos.y_m + cfg.wheelbase_m * detmath.sin(egos.heading_rad)
     ego_vx = egos.longitudinal_speed_mps
     has_others = len(others) > 0
     other_vx = others.longitudinal_speed_mps if has_others else np.zeros(0)
@@ -326,7 +327,7 @@ def build_observation(
     def lateral(index: NDArray[np.int64]) -> list[FloatArray]:
         has = index >= 0
         dy = np.where(has, pick(index, others.y_m, np.nan) - egos.y_m, 0.0)
-        vy = pick(index, others.speed_mps * np.sin(others.heading_rad) if has_others else np.zeros(0), 0.0)
+        vy = pick(index, others.speed_mps * detmath.sin(others.heading_rad) if has_others else np.zeros(0), 0.0)
         lane = pick(index, lane_index(others.y_m, cfg.geometry.lane_width_m) if has_others else np.zeros(0), ego_lane)
         return [dy, vy, lane]
 

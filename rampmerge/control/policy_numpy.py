@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rampmerge import detmath
 from rampmerge.control.mdp import OBSERVATION_SETS, ObservationSpec
 from rampmerge.errors import ConfigError
 
@@ -59,6 +60,8 @@ def spec_arrays(spec: ObservationSpec) -> dict[str, np.ndarray]:
 
 
 MAX_LAYERS = 64
+EXPORTED = "a .npz policy exported by rampmerge (rampmerge export, or the policy.npz of rampmerge train)"
+"""What :meth:`NumpyPolicy.load` accepts, as its errors say it."""
 _EPS = 1e-6
 _READ_ERRORS = (OSError, ValueError, EOFError, RuntimeError, zipfile.BadZipFile, zlib.error)
 """What numpy and zipfile raise on a file that is not an intact .npz (text, truncated, corrupted, pickled)."""
@@ -94,25 +97,31 @@ class NumpyPolicy:
         return int(self.weights[0].shape[1])
 
     @classmethod
-    def load(cls, path: str | Path, obs_dim: int | None = -1, field: str = "merge.policy") -> NumpyPolicy:
+    def load(
+        cls, path: str | Path, obs_dim: int | None = -1, field: str = "merge.policy", accepted: str = EXPORTED
+    ) -> NumpyPolicy:
         """Read and check an exported actor: every array present, numeric, finite and of the shape the
         network it describes needs (``W0`` takes ``obs_dim`` inputs, by default -1 the width of the file's own
         observation set, unchecked if None; each layer takes the previous one's outputs, the last gives two
-        per action entry), so a bad file fails here, naming ``field``, and never at the first action."""
+        per action entry), so a bad file fails here, naming ``field``, and never at the first action.
+
+        ``accepted``: what the caller takes, for the errors of a file that is missing or no intact ``.npz`` (a
+        command that also takes a training checkpoint says so). Anything else numpy or zipfile raises on foreign,
+        truncated or corrupted bytes is that one-line :class:`ConfigError` too (tests fuzz it)."""
         p = Path(path)
         if not p.is_file():
-            raise ConfigError(field, str(p), "an existing .npz exported by rampmerge.rl.export")
+            raise ConfigError(field, str(p), f"{accepted} (no such file)")
         try:
             data = np.load(p, allow_pickle=False)
         except _READ_ERRORS as exc:
-            raise ConfigError(field, str(p), f"a .npz exported by rampmerge.rl.export ({_reason(exc)})") from None
+            raise ConfigError(field, str(p), f"{accepted} ({_reason(exc)})") from None
         if not isinstance(data, Mapping):  # np.load gives an ndarray for a single .npy
-            raise ConfigError(field, str(p), "a .npz archive exported by rampmerge.rl.export (this is one .npy array)")
+            raise ConfigError(field, str(p), f"{accepted} (this is one .npy array, not a .npz archive)")
         with data:
             try:
                 arrays = {name: data[name] for name in data.files}
             except _READ_ERRORS as exc:
-                raise ConfigError(field, str(p), f"an intact .npz archive ({_reason(exc)})") from None
+                raise ConfigError(field, str(p), f"{accepted} ({_reason(exc)})") from None
         return cls.from_arrays(arrays, obs_dim, lambda allowed: ConfigError(field, str(p), allowed))
 
     @classmethod
@@ -213,10 +222,10 @@ class NumpyPolicy:
         h = np.asarray(obs, dtype=np.float64)
         last = len(self.weights) - 1
         for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            h = h @ w.T + b
+            h = detmath.dense(h, w) + b  # fixed summation order, no BLAS (its kernels differ by CPU)
             if i < last:
-                h = np.tanh(h)
-        c = np.logaddexp(0.0, h) + 1.0  # softplus, overflow-safe
+                h = detmath.tanh(h)
+        c = detmath.softplus(h) + 1.0  # overflow-safe
         d = self.action_low.shape[0]
         return c[..., :d], c[..., d:]
 
@@ -237,4 +246,8 @@ def _reason(exc: BaseException) -> str:
     text = " ".join(str(exc).split()) or type(exc).__name__
     if "pickled" in text:  # numpy's guess for any file that is neither .npy nor zip (text files included)
         return "it is not a .npz archive"
+    if "allow_pickle" in text:  # an object array inside an archive: never unpickled
+        return "it holds Python objects, which are never loaded: only numeric and text arrays"
+    if isinstance(exc, (zipfile.BadZipFile, zlib.error, EOFError)):
+        text = f"a truncated or damaged archive: {text}"
     return text if len(text) <= 120 else text[:117] + "..."

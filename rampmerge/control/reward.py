@@ -70,6 +70,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rampmerge.config_io import require
+from rampmerge.detmath import scalar
 from rampmerge.nets.geometry import RampGeometry
 
 EgoSign = Literal["costs", "as-printed"]
@@ -265,19 +266,20 @@ def _x_scale_m(cfg: RewardConfig, geo: RampGeometry) -> float:
 
 
 def _longitudinal_speed(speed_mps: float, heading_rad: float, projection: HeadwayProjection) -> float:
-    return speed_mps * (math.cos(heading_rad) if projection == "cos" else math.sin(heading_rad))
+    return speed_mps * (scalar.cos(heading_rad) if projection == "cos" else scalar.sin(heading_rad))
 
 
 def _position_part(d_m: float, cfg: RewardConfig) -> float:
     if d_m < 0:
-        return cfg.k_other_position * max(-((d_m / cfg.k_d) ** 2), -1.0)
-    return cfg.k_other_position * (math.exp(-d_m) - 1.0)
+        ratio = d_m / cfg.k_d
+        return cfg.k_other_position * max(-(ratio * ratio), -1.0)  # x * x: float ** 2 is the C library's pow
+    return cfg.k_other_position * (scalar.exp(-d_m) - 1.0)
 
 
 def _velocity_part(dv_mps: float, cfg: RewardConfig) -> float:
     if cfg.velocity_form == "as-printed":
-        return cfg.k_other_velocity * math.exp(-abs(dv_mps) - 1.0)
-    return cfg.k_other_velocity * (math.exp(-abs(dv_mps)) - 1.0)
+        return cfg.k_other_velocity * scalar.exp(-abs(dv_mps) - 1.0)
+    return cfg.k_other_velocity * (scalar.exp(-abs(dv_mps)) - 1.0)
 
 
 def running_terms(
@@ -309,7 +311,7 @@ def running_terms(
     sign = -1.0 if cfg.ego_sign == "costs" else 1.0  # reading 1
     r_x = -x_frac
     r_y = (1.0 - x_frac) * (lateral_cost(y_rear_m, geo.lane_width_m) + lateral_cost(y_front_m, geo.lane_width_m))
-    r_theta = cfg.k_theta1 * heading_rad**2 + cfg.k_theta2 * abs(heading_rad - prev_heading_rad)
+    r_theta = cfg.k_theta1 * (heading_rad * heading_rad) + cfg.k_theta2 * abs(heading_rad - prev_heading_rad)
     r_act = action_cost(accel_mps2, limits.accel_min_mps2, limits.accel_max_mps2) + action_cost(
         steer_rad, limits.steer_min_rad, limits.steer_max_rad
     )

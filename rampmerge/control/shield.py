@@ -59,9 +59,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from rampmerge import detmath
 from rampmerge.config_io import require
 from rampmerge.control import bicycle, collision
 from rampmerge.control.mdp import Kinematics, lane_index
+from rampmerge.detmath import scalar
 
 #: The range of ``merge.shield_backup_horizon_s`` (s): below 1 s a rear-end case is caught only once even the
 #: hardest braking cannot stop in time; beyond 10 s constant-velocity prediction means nothing.
@@ -105,7 +107,7 @@ def predicted_conflict(
     """
     if len(others) == 0:
         return False
-    near = np.hypot(others.x_m - ego.x_m[0], others.y_m - ego.y_m[0]) <= cfg.range_m
+    near = detmath.hypot(others.x_m - ego.x_m[0], others.y_m - ego.y_m[0]) <= cfg.range_m
     if not near.any():
         return False
     ox, oy, ov, ophi = others.x_m[near], others.y_m[near], others.speed_mps[near], others.heading_rad[near]
@@ -120,9 +122,9 @@ def predicted_conflict(
         poses[k] = state.x_m[0], state.y_m[0], state.heading_rad[0]
     cx, cy = bicycle.body_centre_from_rear_axle(poses[:, 0], poses[:, 1], poses[:, 2], bike.wheelbase_m)
     t = (np.arange(steps) + 1.0)[:, None] * bike.step_s
-    px, py = ox + ov * np.cos(ophi) * t, oy + ov * np.sin(ophi) * t  # (steps, n): constant velocity
+    px, py = ox + ov * detmath.cos(ophi) * t, oy + ov * detmath.sin(ophi) * t  # (steps, n): constant velocity
     qx, qy = bicycle.body_centre_from_rear_axle(px, py, ophi, bike.wheelbase_m)
-    close = np.hypot(qx - cx[:, None], qy - cy[:, None]) <= math.hypot(bike.length_m, bike.width_m)
+    close = detmath.hypot(qx - cx[:, None], qy - cy[:, None]) <= scalar.hypot(bike.length_m, bike.width_m)
     for k in np.flatnonzero(close.any(axis=1)):
         ego_box = collision.box_corners(cx[k], cy[k], poses[k, 2], bike.length_m, bike.width_m)
         j = close[k]
@@ -139,7 +141,7 @@ def hold_lane_steer_rad(
     v = max(float(ego.speed_mps[0]), 0.1)
     phi = float(ego.heading_rad[0])
     limit = np.radians(bike.max_steer_deg)
-    return float(np.clip(np.arctan(-phi * bike.wheelbase_m / (v * cfg.heading_time_s)), -limit, limit))
+    return float(np.clip(detmath.atan(-phi * bike.wheelbase_m / (v * cfg.heading_time_s)), -limit, limit))
 
 
 # -- the backup shield ---------------------------------------------------------------------------------------
@@ -259,13 +261,13 @@ def rollout(
             accel, command = min(max(first[0], bike.min_accel_mps2), bike.max_accel_mps2), first[1]
         else:
             accel = brake
-            command = min(max(math.atan(-phi * wheelbase / (max(v, 0.1) * hold_time_s)), -max_steer), max_steer)
+            command = min(max(scalar.atan(-phi * wheelbase / (max(v, 0.1) * hold_time_s)), -max_steer), max_steer)
         if rate is not None:
             command = steer + min(max(command - steer, -rate), rate)
         steer = min(max(command, -max_steer), max_steer)
-        yaw = v * (math.tan(steer) if tan_law else steer) / wheelbase
-        x += v * math.cos(phi) * dt
-        y += v * math.sin(phi) * dt
+        yaw = v * (scalar.tan(steer) if tan_law else steer) / wheelbase
+        x += v * scalar.cos(phi) * dt
+        y += v * scalar.sin(phi) * dt
         phi += yaw * dt
         v = min(max(v + accel * dt, v_min), v_max)
         xs[k], ys[k], phis[k] = x, y, phi
@@ -295,14 +297,16 @@ def reachable(
     ox, oy = bicycle.body_centre_from_rear_axle(others.x_m, others.y_m, others.heading_rad, bike.wheelbase_m)
     horizon_s = horizon_steps(bike, cfg) * bike.step_s
     v_ego = float(ego.speed_mps[0]) + max(bike.max_accel_mps2, 0.0) * bike.step_s
-    radius = v_ego * horizon_s + bike.wheelbase_m + math.hypot(bike.length_m, bike.width_m) + _inflation_m(others, cfg)
+    radius = (
+        v_ego * horizon_s + bike.wheelbase_m + scalar.hypot(bike.length_m, bike.width_m) + _inflation_m(others, cfg)
+    )
     px, py = ox - cx, oy - cy  # from the ego's centre now to the other's
-    dx = others.speed_mps * np.cos(others.heading_rad) * horizon_s  # the other's run over the horizon
-    dy = others.speed_mps * np.sin(others.heading_rad) * horizon_s
+    dx = others.speed_mps * detmath.cos(others.heading_rad) * horizon_s  # the other's run over the horizon
+    dy = others.speed_mps * detmath.sin(others.heading_rad) * horizon_s
     run_sq = dx * dx + dy * dy
     with np.errstate(invalid="ignore", divide="ignore"):
         s = np.where(run_sq > 0, np.clip(-(px * dx + py * dy) / run_sq, 0.0, 1.0), 0.0)
-    return np.hypot(px + s * dx, py + s * dy) <= radius
+    return detmath.hypot(px + s * dx, py + s * dy) <= radius
 
 
 def follower_in_lane(
@@ -324,7 +328,7 @@ def trajectory_collides(path: Trajectory, others: Kinematics, bike: bicycle.Bicy
     if len(others) == 0:
         return False
     t = np.arange(1, path.x_m.shape[0] + 1)[:, None] * bike.step_s  # (T, 1)
-    cos, sin = np.cos(others.heading_rad), np.sin(others.heading_rad)
+    cos, sin = detmath.cos(others.heading_rad), detmath.sin(others.heading_rad)
     run = predicted_run_m(path, others, bike, cfg, t)
     px, py = others.x_m + run * cos, others.y_m + run * sin  # (T, n)
     half = 0.5 * bike.wheelbase_m
@@ -332,8 +336,8 @@ def trajectory_collides(path: Trajectory, others: Kinematics, bike: bicycle.Bicy
     ex, ey = bicycle.body_centre_from_rear_axle(path.x_m, path.y_m, path.heading_rad, bike.wheelbase_m)
     grow = _inflation_m(others, cfg)
     length = bike.length_m + 2.0 * grow  # (n,)
-    reach = 0.5 * (math.hypot(bike.length_m, bike.width_m) + np.hypot(length, bike.width_m))
-    close = np.hypot(qx - ex[:, None], qy - ey[:, None]) < reach
+    reach = 0.5 * (scalar.hypot(bike.length_m, bike.width_m) + detmath.hypot(length, bike.width_m))
+    close = detmath.hypot(qx - ex[:, None], qy - ey[:, None]) < reach
     if not close.any():
         return False
     ti, oj = np.nonzero(close)
@@ -370,7 +374,7 @@ def trajectory_off_road(
     inside its bounding box, so the others cannot overlap)."""
     cx, cy = bicycle.body_centre_from_rear_axle(path.x_m, path.y_m, path.heading_rad, bike.wheelbase_m)
     if cfg.road_edge_check == "footprint":
-        c, s = np.abs(np.cos(path.heading_rad)), np.abs(np.sin(path.heading_rad))
+        c, s = np.abs(detmath.cos(path.heading_rad)), np.abs(detmath.sin(path.heading_rad))
         hl, hw = 0.5 * bike.length_m, 0.5 * bike.width_m
         ex, ey = hl * c + hw * s, hl * s + hw * c  # half extents of the body's bounding box
         lo = np.stack([cx - ex, cy - ey], axis=-1)[:, None, :]  # (T, 1, 2)

@@ -32,11 +32,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from rampmerge import detmath
 from rampmerge.beliefs.state import BeliefSet
 from rampmerge.control import bicycle, collision, mdp, shield, two_point
 from rampmerge.control.merge_config import MergeConfig
 from rampmerge.control.policy_numpy import NumpyPolicy
 from rampmerge.control.reward import Neighbour
+from rampmerge.detmath import scalar
 from rampmerge.errors import ConfigError
 
 #: SUMO's default lane-change mode (restored at O) and "no lane changes of SUMO's own" (during takeover).
@@ -185,7 +187,11 @@ class MergeTakeover:
         """Body rectangles (n, 4, 2) of vehicles given by front-bumper positions (SUMO's reference point)."""
         half = 0.5 * self.length_m
         return collision.box_corners(
-            x_m - half * np.cos(heading_rad), y_m - half * np.sin(heading_rad), heading_rad, self.length_m, self.width_m
+            x_m - half * detmath.cos(heading_rad),
+            y_m - half * detmath.sin(heading_rad),
+            heading_rad,
+            self.length_m,
+            self.width_m,
         )
 
     def box_of(self, mv: MergeVehicle) -> NDArray[np.float64]:
@@ -214,7 +220,7 @@ class MergeTakeover:
             i
             for i, vid in enumerate(ids)
             if vid != mv.vehicle_id
-            and math.hypot(ref_xy[i, 0] - st.x_m[0], ref_xy[i, 1] - st.y_m[0]) <= self.merge.collision_range_m
+            and scalar.hypot(ref_xy[i, 0] - st.x_m[0], ref_xy[i, 1] - st.y_m[0]) <= self.merge.collision_range_m
         ]
         if near and collision.vehicles_collide(box, corners[near]).any():
             return "collision"

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rampmerge import detmath
 from rampmerge.config_io import require
 from rampmerge.nets.geometry import RampGeometry
 
@@ -88,7 +89,7 @@ class TwoPointConfig:
         if length == 0:
             return np.where(x < start, y_accel, 0.0)
         u = np.clip((x - start) / length, 0.0, 1.0)
-        return y_accel * 0.5 * (1.0 + np.cos(math.pi * u))
+        return y_accel * 0.5 * (1.0 + detmath.cos(math.pi * u))
 
 
 @dataclass(frozen=True)
@@ -109,13 +110,13 @@ def visual_angles(
 ) -> tuple[FloatArray, FloatArray]:
     """(theta_near, theta_far): directions of the two points seen from the front axle, relative to the heading."""
     phi = np.atleast_1d(np.asarray(heading_rad, dtype=np.float64))
-    ex = np.atleast_1d(np.asarray(x_m, dtype=np.float64)) + wheelbase_m * np.cos(phi)
-    ey = np.atleast_1d(np.asarray(y_m, dtype=np.float64)) + wheelbase_m * np.sin(phi)
+    ex = np.atleast_1d(np.asarray(x_m, dtype=np.float64)) + wheelbase_m * detmath.cos(phi)
+    ey = np.atleast_1d(np.asarray(y_m, dtype=np.float64)) + wheelbase_m * detmath.sin(phi)
     out = []
     for d in (cfg.near_distance_m, cfg.far_distance_m):
         px = ex + d
         py = cfg.target_y_m(px)
-        out.append(_wrap(np.arctan2(py - ey, px - ex) - phi))
+        out.append(_wrap(detmath.atan2(py - ey, px - ex) - phi))
     return out[0], out[1]
 
 

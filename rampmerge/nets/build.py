@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import re
@@ -16,7 +17,7 @@ from rampmerge.config_io import to_mapping
 from rampmerge.errors import SumoError
 from rampmerge.nets.geometry import RampGeometry
 from rampmerge.nets.plainxml import connections_xml, edges_xml, nodes_xml
-from rampmerge.sumo_tools import sumo_binary
+from rampmerge.sumo_tools import package_version, sumo_binary
 
 #: Options that make the built network a pure function of the plain XML. No ``--default.lanewidth``: every edge of
 #: the plain XML states its width (the geometry's R_w), so netconvert's default never applies.
@@ -32,9 +33,18 @@ NETCONVERT_OPTIONS = (
 )
 
 
+@functools.cache
+def _builder_stamp() -> str:
+    """The sources that turn a geometry into a net, and netconvert's version: a cached net built by another builder
+    (an older checkout, another SUMO) has another name, so it is never reused for this one."""
+    here = Path(__file__).resolve().parent
+    sources = b"".join((here / name).read_bytes() for name in ("build.py", "plainxml.py", "geometry.py"))
+    return hashlib.sha256(sources + str(package_version("eclipse-sumo")).encode()).hexdigest()
+
+
 def geometry_key(g: RampGeometry) -> str:
-    """Short stable hash of a geometry, used to name its network files."""
-    text = repr(sorted(to_mapping(g).items()))
+    """Short stable hash of a geometry and of the builder (:func:`_builder_stamp`), used to name its net files."""
+    text = repr(sorted(to_mapping(g).items())) + _builder_stamp()
     return hashlib.sha256(text.encode()).hexdigest()[:10]
 
 

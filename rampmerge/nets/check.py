@@ -45,6 +45,7 @@ import math
 from collections.abc import Iterator
 from pathlib import Path
 
+from rampmerge.detmath import scalar
 from rampmerge.errors import ConfigError
 from rampmerge.nets.frame import LaneInfo, NetFrame
 from rampmerge.nets.geometry import MAIN_ADJUST, MAIN_OUT, MERGE_ZONE, RAMP, RampGeometry
@@ -154,7 +155,7 @@ def _differences(frame: NetFrame, g: RampGeometry) -> Iterator[str]:
 
     for i in lanes[RAMP]:
         (x0, y0), (x1, y1) = i.start_xy, i.end_xy
-        angle_deg = math.degrees(math.atan2(y1 - y0, x1 - x0))
+        angle_deg = math.degrees(scalar.atan2(y1 - y0, x1 - x0))
         # 0.1 degree: the two-decimal coordinates of an 18 m ramp lane (L_a = 20 m) already give 0.06 degrees
         if abs(angle_deg - g.ramp_angle_deg) > 0.1:
             yield f"lane {i.lane_id} runs at {angle_deg:.2f} degrees, geometry.ramp_angle_deg is {g.ramp_angle_deg}"

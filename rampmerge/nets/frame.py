@@ -17,6 +17,7 @@ from pathlib import Path
 
 from lxml import etree
 
+from rampmerge.detmath import scalar
 from rampmerge.errors import ConfigError
 from rampmerge.nets.geometry import MAIN_ADJUST, MAIN_OUT, MERGE_ZONE, RAMP, SUMO_OFFSET_M
 
@@ -33,7 +34,7 @@ def to_paper_xy(sumo_x: float, sumo_y: float) -> tuple[float, float]:
 def heading_rad(sumo_angle_deg: float) -> float:
     """Paper heading Phi (rad, counter-clockwise from +x) of a SUMO angle (deg, clockwise from north)."""
     phi = math.radians(90.0 - sumo_angle_deg)
-    return math.atan2(math.sin(phi), math.cos(phi))
+    return scalar.atan2(scalar.sin(phi), scalar.cos(phi))
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass
 
 from rampmerge.config_io import require
+from rampmerge.detmath import scalar
 
 #: SUMO (x, y) of the paper-frame origin. netconvert's --offset.disable-normalization keeps it exact.
 SUMO_OFFSET_M: tuple[float, float] = (1000.0, 500.0)
@@ -102,6 +103,6 @@ class RampGeometry:
         """Paper (x, y) of the merge road's first point; the road is straight up to P's acceleration lane."""
         a = math.radians(self.ramp_angle_deg)
         return (
-            self.x_p_m - self.ramp_length_m * math.cos(a),
-            -self.lane_width_m - self.ramp_length_m * math.sin(a),
+            self.x_p_m - self.ramp_length_m * scalar.cos(a),
+            -self.lane_width_m - self.ramp_length_m * scalar.sin(a),
         )

@@ -21,6 +21,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from rampmerge.detmath import scalar
 from rampmerge.nets.geometry import RampGeometry
 
 BACKGROUND_RGB = (34, 60, 38)
@@ -73,9 +74,9 @@ def _extent(geometry: RampGeometry) -> tuple[float, float, float, float]:
     w = geometry.lane_width_m
     rx, ry = geometry.ramp_start_xy()
     a = math.radians(geometry.ramp_angle_deg)
-    x_min = min(geometry.x_main_start_m, rx - 0.5 * w * math.sin(a))
+    x_min = min(geometry.x_main_start_m, rx - 0.5 * w * scalar.sin(a))
     x_max = geometry.downstream_length_m
-    y_min = ry - 0.5 * w * math.cos(a)
+    y_min = ry - 0.5 * w * scalar.cos(a)
     y_max = (geometry.main_lanes - 0.5) * w
     return x_min, x_max, y_min, y_max
 
@@ -141,14 +142,14 @@ def _rect(x0: float, x1: float, y0: float, y1: float) -> np.ndarray:
 
 def _strip(ax: float, ay: float, bx: float, by: float, half_width_m: float) -> np.ndarray:
     """Rectangle of half width ``half_width_m`` around the segment a -> b."""
-    length = math.hypot(bx - ax, by - ay)
+    length = scalar.hypot(bx - ax, by - ay)
     nx, ny = -(by - ay) / length * half_width_m, (bx - ax) / length * half_width_m
     return np.array([(ax + nx, ay + ny), (bx + nx, by + ny), (bx - nx, by - ny), (ax - nx, ay - ny)])
 
 
 def vehicle_corners(x_m: float, y_m: float, heading_rad: float, length_m: float, width_m: float) -> np.ndarray:
     """The four corners of a vehicle whose front bumper's centre is (x_m, y_m) (trajectories.csv's position)."""
-    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    c, s = scalar.cos(heading_rad), scalar.sin(heading_rad)
     rear_x, rear_y = x_m - length_m * c, y_m - length_m * s
     hx, hy = -s * width_m / 2.0, c * width_m / 2.0
     return np.array(

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from rampmerge import detmath
 from rampmerge.config import ExperimentConfig, MergeConfig
 from rampmerge.config_io import require
 from rampmerge.control import mdp, reward
@@ -288,7 +289,7 @@ class SumoMergeEnv:
             next_obs[i] = obs
             st = mv.state
             x, y, phi = float(st.x_m[0]), float(st.y_m[0]), float(st.heading_rad[0])
-            y_front = y + self.merge.wheelbase_m * np.sin(phi)
+            y_front = y + self.merge.wheelbase_m * detmath.sin(phi)
             result = tk.outcomes.get(vid, "")
             if result in ("collision", "road_edge"):
                 t = reward.failure_terms(x, y, y_front, rc)

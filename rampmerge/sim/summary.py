@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from rampmerge import detmath
+
 SUMMARY_COLUMNS = (
     "seed",
     "config_hash",
@@ -53,7 +55,7 @@ def objective_terms(traj: pd.DataFrame, x_p_m: float, step_s: float) -> dict[str
     grouped = merging.groupby("vehicle_id", sort=False)
     jerk = grouped["accel_mps2"].diff().abs() / step_s
     heading = grouped["heading_rad"].diff()
-    yaw_rate = np.abs(np.arctan2(np.sin(heading), np.cos(heading))) / step_s
+    yaw_rate = np.abs(detmath.atan2(detmath.sin(heading), detmath.cos(heading))) / step_s
     terms = {
         "objective_sum_accel_sq": sum_a2,
         "objective_sum_abs_jerk": float(jerk.sum()),

@@ -34,6 +34,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from rampmerge import detmath
 from rampmerge.beliefs.provider import ProviderContext
 from rampmerge.beliefs.samples import BeliefSamples
 from rampmerge.beliefs.state import EMPTY, Belief, BeliefSet, VehicleState
@@ -55,7 +56,7 @@ def dead_reckon(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The paper's position correction: move the reported position AoI x speed along the reported heading."""
     travelled = speed_mps * aoi_ms / 1000.0
-    return x_m + travelled * np.cos(heading_rad), y_m + travelled * np.sin(heading_rad)
+    return x_m + travelled * detmath.cos(heading_rad), y_m + travelled * detmath.sin(heading_rad)
 
 
 def v2x_provider(context: ProviderContext) -> V2XBeliefs:
@@ -86,7 +87,7 @@ class V2XBeliefs:
         self._last_road: dict[str, int] = {}
         ramp = frame.lanes[frame.ramp_lane_ids[0]]
         direction = np.subtract(ramp.end_xy, ramp.start_xy)
-        self._ramp_dir = direction / np.linalg.norm(direction)
+        self._ramp_dir = direction / detmath.hypot(direction[0], direction[1])
         self._ramp_end = np.asarray(ramp.end_xy)
         self._ramp_end_projected = ramp.projected_start_m + ramp.length_m
         g = config.geometry
@@ -211,7 +212,7 @@ class V2XBeliefs:
         b = [pick(cur, prev, v) for v in road_ids]
         ax = np.array([[s.x_m, s.y_m, s.speed_mps, s.heading_rad] for s in a]).reshape(-1, 4)
         bx = np.array([[s.x_m, s.y_m, s.speed_mps, s.heading_rad] for s in b]).reshape(-1, 4)
-        dh = np.arctan2(np.sin(bx[:, 3] - ax[:, 3]), np.cos(bx[:, 3] - ax[:, 3]))
+        dh = detmath.atan2(detmath.sin(bx[:, 3] - ax[:, 3]), detmath.cos(bx[:, 3] - ax[:, 3]))
         road = np.array([self._road_code(v, s.road) for v, s in zip(road_ids, b, strict=True)], dtype=np.int64)
         span = max(t1_ms - t0_ms, 1)
         warm = self._warmup_ms
@@ -293,9 +294,9 @@ class V2XBeliefs:
         true_y = prev_xy[None, :, 1] + w[:, None] * (cur_xy[None, :, 1] - prev_xy[None, :, 1])
         own_x = np.diagonal(true_x)[:, None]
         own_y = np.diagonal(true_y)[:, None]
-        distance = np.hypot(true_x - own_x, true_y - own_y)
-        err_before = np.where(heard, np.hypot(lat["x_m"] - true_x, lat["y_m"] - true_y), np.inf)
-        err_after = np.where(heard, np.hypot(bx - true_x, by - true_y), np.inf)
+        distance = detmath.hypot(true_x - own_x, true_y - own_y)
+        err_before = np.where(heard, detmath.hypot(lat["x_m"] - true_x, lat["y_m"] - true_y), np.inf)
+        err_after = np.where(heard, detmath.hypot(bx - true_x, by - true_y), np.inf)
         pair = ~np.eye(n, dtype=bool)
         scenario = np.array([not v.startswith(INTERFERER_PREFIX) for v in observers])
         pair &= scenario[:, None] & scenario[None, :]

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from rampmerge import detmath
 from rampmerge.config_io import from_mapping, require, to_mapping
 from rampmerge.errors import ConfigError
 from rampmerge.seeding import aoi_merge_streams
@@ -267,13 +268,13 @@ def control_instant_samples(
         oo_v = o[oo]
         other = oo_v != tt
         oo, oo_v, tt = oo[other], oo_v[other], tt[other]
-        dist = np.hypot(xs[oo, oo_v] - xs[oo, tt], ys[oo, oo_v] - ys[oo, tt])
+        dist = detmath.hypot(xs[oo, oo_v] - xs[oo, tt], ys[oo, oo_v] - ys[oo, tt])
         q_ms = tq[oo]
         idx = latest_delivery_index(link, deliv, oo_v * n + tt, q_ms)
         has = idx >= 0
         last = np.maximum(idx, 0)
         aoi_all.append(np.where(has, q_ms - gen[last], np.inf))
-        err_all.append(np.where(has, np.hypot(px[last] - xs[oo, tt], py[last] - ys[oo, tt]), np.inf))
+        err_all.append(np.where(has, detmath.hypot(px[last] - xs[oo, tt], py[last] - ys[oo, tt]), np.inf))
         dist_all.append(dist)
         who_all.append(np.stack([oo_v, tt, q_ms]).astype(np.int64))
     if not aoi_all:  # no observer inside the area after the statistics start

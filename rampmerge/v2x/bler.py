@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rampmerge import detmath
 from rampmerge.errors import ConfigError
 
 
@@ -44,9 +45,9 @@ class BlerTable:
     def at(self, sinr_db: np.ndarray | float) -> np.ndarray:
         """BLER at ``sinr_db`` (any shape)."""
         x = np.asarray(self.sinr_db)
-        log_b = np.log10(np.asarray(self.bler))
+        log_b = detmath.log10(np.asarray(self.bler, dtype=np.float64))
         s = np.asarray(sinr_db, dtype=np.float64)
-        out = np.power(10.0, np.interp(s, x, log_b))
+        out = detmath.exp10(np.interp(s, x, log_b))
         out = np.where(s < x[0], 1.0, out)
         return np.where(s > x[-1], 0.0, out)
 

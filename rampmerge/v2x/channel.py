@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rampmerge import detmath
+from rampmerge.detmath import scalar
 from rampmerge.v2x.config import ChannelConfig, ReceptionConfig
 
 SPEED_OF_LIGHT_MPS = 299_792_458.0
@@ -19,7 +21,7 @@ def breakpoint_m(cfg: ChannelConfig) -> float:
 
 def channel_params(channel: ChannelConfig, reception: ReceptionConfig | None, noise_dbm: float) -> np.ndarray:
     """The constants of :mod:`rampmerge.v2x.kernel_math` as one float64 vector (indices ``kernel_math.P_*``), computed
-    with numpy exactly as the array code the kernels replaced computed them."""
+    with :mod:`rampmerge.detmath` (the same bits on every CPU)."""
     from rampmerge.v2x import kernel_math as k
 
     fc = channel.carrier_ghz
@@ -28,16 +30,16 @@ def channel_params(channel: ChannelConfig, reception: ReceptionConfig | None, no
     p[k.P_TX_POWER_DBM] = channel.tx_power_dbm
     p[k.P_MIN_DISTANCE_M] = channel.min_distance_m
     p[k.P_BREAKPOINT_M] = breakpoint_m(channel)
-    p[k.P_NEAR_FC_DB] = 20.0 * np.log10(fc)
-    p[k.P_FAR_H_DB] = 2.0 * 17.3 * np.log10(h_eff)
-    p[k.P_FAR_FC_DB] = 2.7 * np.log10(fc)
+    p[k.P_NEAR_FC_DB] = 20.0 * scalar.log10(fc)
+    p[k.P_FAR_H_DB] = 2.0 * 17.3 * scalar.log10(h_eff)
+    p[k.P_FAR_FC_DB] = 2.7 * scalar.log10(fc)
     p[k.P_WRAP_X_M] = 0.0 if channel.wrap_x_m is None else channel.wrap_x_m
     p[k.P_SIGMA_DB] = channel.shadowing_sigma_db
     p[k.P_DECORRELATION_M] = channel.shadowing_decorrelation_m
     p[k.P_NOISE_DBM] = noise_dbm
-    p[k.P_NOISE_MW] = 10.0 ** (noise_dbm / 10.0)
+    p[k.P_NOISE_MW] = scalar.exp10(noise_dbm / 10.0)
     if reception is not None:
-        p[k.P_RSRP_OFFSET_DB] = 10.0 * np.log10(12 * reception.rbs_per_subchannel)
+        p[k.P_RSRP_OFFSET_DB] = 10.0 * scalar.log10(12.0 * reception.rbs_per_subchannel)
         p[k.P_FLOOR_DBM] = reception.power_floor_dbm
         p[k.P_SCI_SINR_DB] = reception.sci_sinr_threshold_db
     return p
@@ -56,12 +58,12 @@ def path_loss_db(distance_m: np.ndarray | float, cfg: ChannelConfig) -> np.ndarr
 
 def noise_dbm(cfg: ChannelConfig, n_rb: int) -> float:
     """Thermal noise plus noise figure over ``n_rb`` resource blocks [dBm]."""
-    return cfg.noise_psd_dbm_per_hz + 10.0 * np.log10(n_rb * RB_BANDWIDTH_HZ) + cfg.noise_figure_db
+    return cfg.noise_psd_dbm_per_hz + 10.0 * scalar.log10(float(n_rb * RB_BANDWIDTH_HZ)) + cfg.noise_figure_db
 
 
 def rsrp_per_re_dbm(received_dbm: np.ndarray, n_rb: int) -> np.ndarray:
     """PSSCH-RSRP: linear average power per resource element = total power / (12 N_RB)."""
-    return received_dbm - 10.0 * np.log10(SUBCARRIERS_PER_RB * n_rb)
+    return received_dbm - 10.0 * scalar.log10(float(SUBCARRIERS_PER_RB * n_rb))
 
 
 def link_distance_m(xy_a: np.ndarray, xy_b: np.ndarray, cfg: ChannelConfig) -> np.ndarray:
@@ -71,7 +73,7 @@ def link_distance_m(xy_a: np.ndarray, xy_b: np.ndarray, cfg: ChannelConfig) -> n
         dx = np.mod(dx, cfg.wrap_x_m)
         dx = np.minimum(dx, cfg.wrap_x_m - dx)
     dy = xy_a[..., 1] - xy_b[..., 1]
-    return np.hypot(dx, dy)
+    return detmath.hypot(dx, dy)
 
 
 def shadowing_db(

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rampmerge.jit import kernel
 from rampmerge.v2x.config import SENSING_WINDOW_MS
-from rampmerge.v2x.jit import kernel
 from rampmerge.v2x.kernel_mac import O_SUBFRAME_MEAN, SCHEME_RANDOM, choose, exclusion
 from rampmerge.v2x.kernel_math import (
     P_BREAKPOINT_M,
@@ -32,6 +32,8 @@ from rampmerge.v2x.kernel_math import (
     P_TX_POWER_DBM,
     P_WRAP_X_M,
     bler_at,
+    dm_exp10,
+    dm_log10,
     hash2,
     knot_normal,
     knot_of,
@@ -160,7 +162,7 @@ def decode(
 
     The uniform and the BLERs are only evaluated where they decide something (``need_cause``)."""
     interference = max(resource_sum_mw - p_mw, 0.0)
-    sinr_db = 10.0 * np.log10(max(p_mw, 1e-300) / (noise_mw + interference))
+    sinr_db = 10.0 * dm_log10(max(p_mw, 1e-300) / (noise_mw + interference))
     cause = CAUSE_DELIVERED
     if need_cause:
         u = to_uniform(hash2(per_packet, rx_uid))
@@ -240,7 +242,7 @@ def block_outcomes(
         for q in range(lo, hi):
             c = nbr_idx[q] if use_nbr else q
             if c != col_tx and prx[k, c] != NEG_INF:  # -inf: beyond the cut-off (never in the exact engine)
-                p_mw[k, c] = 10.0 ** (prx[k, c] / 10.0)
+                p_mw[k, c] = dm_exp10(prx[k, c] / 10.0)
                 gsum[key, c] += p_mw[k, c]  # rows in canonical order: uid order within the resource
     if use_nbr and want_far_distance:
         wrap = p[P_WRAP_X_M]
@@ -425,7 +427,7 @@ def select_in_block(
                 continue
             if prx[j] == NEG_INF:  # beyond the cut-off (never in the exact engine)
                 continue
-            p_mw[j] = 10.0 ** (prx[j] / 10.0)
+            p_mw[j] = dm_exp10(prx[j] / 10.0)
             key = (rows[R_SUBFRAME, row] - b0) * subchannels + rows[R_SUBCHANNEL, row]
             gsum[key] += p_mw[j]
         for j in range(order.size):

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rampmerge.v2x.jit import kernel
+from rampmerge.jit import kernel
 
 
 @kernel

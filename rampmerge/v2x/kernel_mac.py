@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from rampmerge.jit import kernel
 from rampmerge.v2x.config import SENSING_WINDOW_MS
-from rampmerge.v2x.jit import kernel
-from rampmerge.v2x.kernel_math import pairwise_sum
+from rampmerge.v2x.kernel_math import dm_log10, pairwise_sum
 
 SCHEME_STANDARD = 0
 SCHEME_ENHANCED = 1  # exact projection, subframe overlap excludes
@@ -204,7 +204,7 @@ def subframe_mean_rsrp(
             if rssi_mw[row, ch] > 0.0:
                 occupied += 1
         n_tx = tx_count[row] if tx_count[row] > 0 else occupied
-        out[k] = 10.0 * np.log10(total / n_tx) - offset_db if total > 0.0 and n_tx > 0 else EMPTY_DBM
+        out[k] = 10.0 * dm_log10(total / n_tx) - offset_db if total > 0.0 and n_tx > 0 else EMPTY_DBM
     return out
 
 
@@ -405,7 +405,7 @@ def average_rssi_db(
                 row = past - start
                 n_pos += 1
                 p = rssi_mw[row, cand_x[i]]
-                total += 10.0 * np.log10(p) if sensed[row, cand_x[i]] and p > 0.0 else EMPTY_DBM
+                total += 10.0 * dm_log10(p) if sensed[row, cand_x[i]] and p > 0.0 else EMPTY_DBM
             past -= spacing
         out[i] = total / n_pos if n_pos > 0 else EMPTY_DBM
     return out

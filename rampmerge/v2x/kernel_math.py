@@ -6,11 +6,10 @@ optionally wrapped road, correlated shadowing, and BLER lookup. :mod:`rampmerge.
 :mod:`rampmerge.v2x.rng` expose them on arrays; the engine's kernels call them per (transmission, receiver).
 
 Each formula keeps the operation order of the numpy code it replaced (``a * b + c`` is never fused: no fastmath),
-and the constants that numpy computed once per config (``20 log10 f_c`` ...) are still computed by numpy and passed
-in (:func:`rampmerge.v2x.channel.channel_params`), so outputs stay the recorded ones
-(``tests/v2x/test_regression.py``). Transcendental functions (log10, pow, log, cos) are the C library's, as numpy's
-are on CPUs without AVX-512; numpy's AVX-512 variants can differ in the last bit, which decides no outcome in the
-pinned runs (and the kernels' results no longer depend on which SIMD variant a CPU gets).
+and the constants of a config (``20 log10 f_c`` ...) are computed once outside and passed in
+(:func:`rampmerge.v2x.channel.channel_params`). Transcendental functions (log10, 10**x, log, cos) are
+:mod:`rampmerge.detmath`'s, compiled here (``dm_*``): the same bits as that module's numpy functions on every x86-64
+CPU, where the C library's would pick FMA or SSE2 code by CPU (``tests/test_cpu_variants.py``).
 """
 
 from __future__ import annotations
@@ -19,7 +18,15 @@ import math
 
 import numpy as np
 
-from rampmerge.v2x.jit import kernel
+from rampmerge import detmath
+from rampmerge.jit import kernel
+
+_DM = detmath.compiled_scalar()
+dm_cos = _DM.cos
+dm_log = _DM.log
+dm_log10 = _DM.log10
+dm_exp10 = _DM.exp10
+dm_hypot = _DM.hypot
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -85,7 +92,7 @@ def to_normal(h: np.uint64) -> float:
     """Standard normal from one hash: Box-Muller on its two 32-bit halves."""
     u1 = (float(h >> np.uint64(32)) + 0.5) * _TWO_POW_M32
     u2 = float(h & _MASK32) * _TWO_POW_M32
-    return math.sqrt(-2.0 * math.log(u1)) * math.cos(_TWO_PI * u2)
+    return math.sqrt(-2.0 * dm_log(u1)) * dm_cos(_TWO_PI * u2)
 
 
 # ---------------------------------------------------------------------------------------------------- channel
@@ -97,7 +104,7 @@ def link_distance_m(xa: float, ya: float, xb: float, yb: float, wrap_x_m: float)
         if dx >= wrap_x_m:  # fmod, as np.mod for dx >= 0 (below the ring length it is dx itself)
             dx = dx % wrap_x_m
         dx = min(dx, wrap_x_m - dx)
-    return math.hypot(dx, ya - yb)
+    return dm_hypot(dx, ya - yb)
 
 
 @kernel(inline=True)
@@ -106,7 +113,7 @@ def path_loss_db(
 ) -> float:
     """WINNER+ B1 LOS with a free-space floor; distance clamped at the minimum (constants: channel_params)."""
     d = max(distance_m, min_distance_m)
-    log_d = math.log10(d)
+    log_d = dm_log10(d)
     pl = 22.7 * log_d + 27.0 + near_fc_db if d < breakpoint_m else 40.0 * log_d + 7.56 - far_h_db + far_fc_db
     free_space = 20.0 * log_d + near_fc_db + 32.45
     return max(pl, free_space)
@@ -200,7 +207,7 @@ def bler_at(sinr_db: float, table_sinr_db: np.ndarray, table_log10_bler: np.ndar
         return 1.0
     if sinr_db > table_sinr_db[table_sinr_db.size - 1]:
         return 0.0
-    return 10.0 ** interp(sinr_db, table_sinr_db, table_log10_bler)
+    return dm_exp10(interp(sinr_db, table_sinr_db, table_log10_bler))
 
 
 # ---------------------------------------------------------------------------------------------------- sums

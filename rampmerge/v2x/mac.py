@@ -22,11 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rampmerge.detmath import scalar
 from rampmerge.errors import ConfigError
 from rampmerge.v2x.config import SCHEMES, SENSING_WINDOW_MS, MacConfig, ReceptionConfig
 from rampmerge.v2x.resources import selection_window
 
-RSRP_OFFSET_DB = 10.0 * math.log10(12 * ReceptionConfig().rbs_per_subchannel)
+RSRP_OFFSET_DB = 10.0 * scalar.log10(12.0 * ReceptionConfig().rbs_per_subchannel)
 """PSSCH-RSRP normalisation of the default subchannel (12 subcarriers x 14 RBs) [dB]."""
 
 

@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from rampmerge import detmath
+
 
 def reflect(u: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
     """Fold an unbounded coordinate into [lo, hi] (triangle wave) and the sign of the velocity there."""
@@ -50,7 +52,7 @@ class RandomDirection:
         angle = rng.uniform(0.0, 2 * math.pi, (n, legs))
         speed = rng.uniform(speed_range_mps[0], speed_range_mps[1], (n, legs))
         self._speed = speed
-        self._vx, self._vy = speed * np.cos(angle), speed * np.sin(angle)
+        self._vx, self._vy = speed * detmath.cos(angle), speed * detmath.sin(angle)
         # Unfolded start point of every leg; folding into the box happens when positions are asked for.
         ux0, uy0 = rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)
         span = durations[:, :-1] if pause_s > 0 else np.diff(self._start_s, axis=1)  # distance is moved, not paused
@@ -80,5 +82,5 @@ class RandomDirection:
         x0, x1, y0, y1 = self.box
         x, fx = reflect(ux + vx * dt, x0, x1)
         y, fy = reflect(uy + vy * dt, y0, y1)
-        heading = np.arctan2(vy * fy, vx * fx)
+        heading = detmath.atan2(vy * fy, vx * fx)
         return x, y, heading, speed

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rampmerge.config_io import require
+from rampmerge.detmath import scalar
 from rampmerge.nets.geometry import RampGeometry
 from rampmerge.v2x.beliefs import VehicleStates
 from rampmerge.v2x.mobility import RandomDirection
@@ -121,8 +122,8 @@ class MergeScenario:
         self.cfg = cfg
         g = cfg.geometry
         th = np.deg2rad(g.ramp_angle_deg)
-        self._ramp_len = g.adjusting_length_m / np.cos(th)  # the ramp spans L_a in x (module docstring)
-        self._cos, self._sin = np.cos(th), np.sin(th)
+        self._ramp_len = g.adjusting_length_m / scalar.cos(th)  # the ramp spans L_a in x (module docstring)
+        self._cos, self._sin = scalar.cos(th), scalar.sin(th)
         total_s = cfg.duration_s
         road, sigma0, speed = [], [], []
         v_max = cfg.speed_mean_mps + cfg.speed_spread_mps

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rampmerge import detmath
+from rampmerge.detmath import scalar
 from rampmerge.errors import ConfigError
 from rampmerge.seeding import SIDELINK_CHANNEL, SIDELINK_MAC, shadow_seed, vehicle_seed
 from rampmerge.v2x.beliefs import DeliveryBatch, VehicleStates
@@ -105,7 +107,7 @@ class SidelinkEngine:
         self._mac_opts = mac_options(config.mac)  # the selection switches, for kernel_block.select_in_block
         self._bler = resolve_bler_table(config.reception.bler_table, config.reception.pssch_rbs)
         self._noise_dbm = noise_dbm(config.channel, config.reception.rbs_per_subchannel)
-        self._noise_mw = 10.0 ** (self._noise_dbm / 10.0)
+        self._noise_mw = scalar.exp10(self._noise_dbm / 10.0)
         self._params = channel_params(config.channel, config.reception, self._noise_dbm)
         # reception.sinr_gain_db: decoding sees SINR + gain, i.e. the BLER curve and the SCI threshold move down by
         # the gain (the kernels stay as they are; at 0 both subtractions are exact, so results are bit-identical)
@@ -114,7 +116,7 @@ class SidelinkEngine:
         gain_db = config.reception.sinr_gain_db
         self._bler_sinr_db = np.asarray(self._bler.sinr_db, dtype=np.float64) - gain_db
         self._params[P_SCI_SINR_DB] -= gain_db
-        self._bler_log10 = np.log10(np.asarray(self._bler.bler, dtype=np.float64))
+        self._bler_log10 = detmath.log10(np.asarray(self._bler.bler, dtype=np.float64))
         self._shadow_key = np.uint64(key_from(shadow_seed(seed)))
         self._cut_m = cutoff_distance_m(config)
         self._counter_lo, self._counter_hi = reselection_counter_range(config.mac.rri_ms)
@@ -559,7 +561,7 @@ class SidelinkEngine:
         act = np.flatnonzero(self._v["active"][: len(self._ids)])
         window = np.arange(max(self._now - window_ms, 0), self._now)
         slots = window % RING_MS
-        total_dbm = 10.0 * np.log10(self._rssi_mw[np.ix_(act, slots)] + self._noise_mw)
+        total_dbm = 10.0 * detmath.log10(self._rssi_mw[np.ix_(act, slots)] + self._noise_mw)
         monitored = ~self._own_tx[np.ix_(act, slots)]
         busy = ((total_dbm > CBR_THRESHOLD_DBM) & monitored[..., None]).sum(axis=(1, 2))
         denom = np.maximum(monitored.sum(axis=1) * self.config.mac.subchannels, 1)

@@ -1,7 +1,9 @@
 """Bit-for-bit regression of the engine: hashes of every transmission, reception outcome and delivery.
 
-The expected digests were recorded from the reference (per-reselection block) engine before the speed-up; an
-optimised engine must reproduce them exactly. Rows are sorted canonically first, so the digest does not depend on how
+The expected digests were recorded from the reference (per-reselection block) engine before the speed-up, and
+re-recorded once when the transcendental functions became rampmerge.detmath's (the same bits on every x86-64 CPU;
+no transmission, reception outcome or delivery changed, only last-bit float columns: docs/v2x.md); an optimised
+engine must reproduce them exactly. Rows are sorted canonically first, so the digest does not depend on how
 the engine cuts its blocks or orders rows inside a batch. If a real bug fix changes outputs, re-record with
 ``python tests/v2x/test_regression.py`` and explain the change in docs/v2x.md.
 """
@@ -112,30 +114,30 @@ CASES = {
 }
 
 EXPECTED: dict[tuple, str] = {
-    ("enhanced", 20, "generation", "block37"): "c1c70f7371ec6c3cf801",
-    ("standard", 20, "generation"): "eec1e642c2e9e0eb8d49",
-    ("standard", 20, "transmission"): "b019b62893e6dd2cf244",
-    ("standard", 100, "generation"): "93bf630e6625b8947aee",
-    ("standard", 100, "transmission"): "4bc3a500f651c9f3d05b",
-    ("enhanced", 20, "generation"): "c1c70f7371ec6c3cf801",
-    ("enhanced", 20, "transmission"): "66b2c6ba09e9c8de16b0",
-    ("enhanced", 100, "generation"): "d3ba84618663fd860025",
-    ("enhanced", 100, "transmission"): "74d8965eebd03f908ad7",
-    ("enhanced-resource", 20, "generation"): "eec1e642c2e9e0eb8d49",
-    ("enhanced-resource", 20, "transmission"): "b019b62893e6dd2cf244",
-    ("enhanced-resource", 100, "generation"): "93bf630e6625b8947aee",
-    ("enhanced-resource", 100, "transmission"): "4bc3a500f651c9f3d05b",
-    ("random", 20, "generation"): "05ecc041b1ae50cf83ad",
-    ("random", 20, "transmission"): "cec142c817724801db5c",
-    ("random", 100, "generation"): "109904d0da9bb4e64b61",
-    ("random", 100, "transmission"): "981eda4f0057ff2c1a79",
-    ("standard", 20, "generation", "step37"): "eec1e642c2e9e0eb8d49",
-    ("dense", "standard"): "5fd4d1641171004910ab",
-    ("dense", "enhanced"): "ac8d9ddd97d56aee3b08",
-    ("dense", "enhanced-resource"): "6bdd590ad3db50fb999d",
-    ("dense", "random"): "ba3cf2260727a5e24487",
-    ("merge", "standard"): "cbfb39f0f2bcc0637402",
-    ("merge", "enhanced"): "9fc9cdbcbb91fe15da02",
+    ("enhanced", 20, "generation", "block37"): "3919eb8d13e730ad21e5",
+    ("standard", 20, "generation"): "737e513a41618aa2472f",
+    ("standard", 20, "transmission"): "a8c6dc7b01c2fac25935",
+    ("standard", 100, "generation"): "a289df6e9fd41f11c38e",
+    ("standard", 100, "transmission"): "33364a5f9128c0c2999c",
+    ("enhanced", 20, "generation"): "3919eb8d13e730ad21e5",
+    ("enhanced", 20, "transmission"): "05047c46c4c068de060c",
+    ("enhanced", 100, "generation"): "86f1e5ada40e4fdc43d4",
+    ("enhanced", 100, "transmission"): "74ceef70736a548e0817",
+    ("enhanced-resource", 20, "generation"): "737e513a41618aa2472f",
+    ("enhanced-resource", 20, "transmission"): "a8c6dc7b01c2fac25935",
+    ("enhanced-resource", 100, "generation"): "a289df6e9fd41f11c38e",
+    ("enhanced-resource", 100, "transmission"): "33364a5f9128c0c2999c",
+    ("random", 20, "generation"): "670a6e69cf04763f682b",
+    ("random", 20, "transmission"): "b5d389a360dadfe6c96d",
+    ("random", 100, "generation"): "8d1a6a877e3528781b13",
+    ("random", 100, "transmission"): "7acad1279ffa5c4eb4c2",
+    ("standard", 20, "generation", "step37"): "737e513a41618aa2472f",
+    ("dense", "standard"): "fe2baf2295ac0bb232a7",
+    ("dense", "enhanced"): "0d26f76c4eaaca92dc48",
+    ("dense", "enhanced-resource"): "eb4399d8815e7ef19163",
+    ("dense", "random"): "2f1a40af9a80ceb391bf",
+    ("merge", "standard"): "40d92aa210e63fea978c",
+    ("merge", "enhanced"): "30dfe1ebb5208da90210",
 }
 
 
