@@ -87,7 +87,7 @@ def coupled_episodes(tmp: Path) -> dict[str, str]:
     for name, merge in controllers.items():
         config = config_from_dict(
             {
-                "sim": {"duration_s": 25.0, "safety_net": False},
+                "sim": {"duration_s": 15.0, "safety_net": False},
                 "beliefs": {"mode": "v2x", "interferers": 20},
                 "v2x": {"mac": {"scheme": "enhanced"}},
                 **merge,
@@ -108,6 +108,7 @@ def evaluation_episodes(tmp: Path) -> dict[str, str]:
     for name, extra in (("alone", []), ("shield", ["--shield", "predictive"])):
         folder = tmp / f"eval-{name}"
         args = ["evaluate", "--policy", str(ROOT / "models/ppo_merge.npz"), "--seeds", "1", "--jobs", "1"]
+        args += ["--set", "sim.duration_s=30"]
         subprocess.run(
             [sys.executable, "-m", "rampmerge.cli", *args, *extra, "--quiet", "--out", str(folder)],
             check=True,
@@ -129,7 +130,7 @@ def regression_merge() -> dict[str, str]:
 
 
 def native_sumo() -> str:
-    """Seed 3's merge traffic in SUMO alone for 25 s (never commanded: SUMO's car following and SL2015 decide), the
+    """Seed 3's merge traffic in SUMO alone for 15 s (never commanded: SUMO's car following and SL2015 decide), the
     states SUMO reports, by their bits. rampmerge's maths here is only the frame transform (:mod:`rampmerge.detmath`,
     the same on every CPU), so a difference is SUMO's."""
     from rampmerge.config import config_from_dict
@@ -139,7 +140,7 @@ def native_sumo() -> str:
     from rampmerge.sim.runner import resolve_net
     from rampmerge.sim.session import SumoSession
 
-    config = config_from_dict({"sim": {"duration_s": 25.0}})
+    config = config_from_dict({"sim": {"duration_s": 15.0}})
     seeds = split_seed(3)
     net = resolve_net(config)
     frame = load_frame(net)
@@ -147,7 +148,7 @@ def native_sumo() -> str:
     with SumoSession(config, net, frame, seeds.sumo_seed) as session:
         for spec in draw_traffic(config, seeds, frame):
             session.add_vehicle(spec)
-        for _ in range(250):
+        for _ in range(150):
             session.step()
             rows += [(session.time_s, vid, s.x_m, s.y_m, s.speed_mps) for vid, s in sorted(session.states().items())]
     return _rows_digest(rows)

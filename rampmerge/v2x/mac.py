@@ -22,12 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rampmerge.detmath import scalar
+from rampmerge import detmath
 from rampmerge.errors import ConfigError
 from rampmerge.v2x.config import SCHEMES, SENSING_WINDOW_MS, MacConfig, ReceptionConfig
 from rampmerge.v2x.resources import selection_window
 
-RSRP_OFFSET_DB = 10.0 * scalar.log10(12.0 * ReceptionConfig().rbs_per_subchannel)
+# detmath's numpy reference (the compiled functions' bits, without loading numba on import)
+RSRP_OFFSET_DB = 10.0 * float(detmath.reference.log10(np.float64(12.0 * ReceptionConfig().rbs_per_subchannel)))
 """PSSCH-RSRP normalisation of the default subchannel (12 subcarriers x 14 RBs) [dB]."""
 
 
