@@ -588,14 +588,39 @@ def _compiled_loop(name: str) -> Callable:
 
 def _array_face(name: str) -> Callable:
     """The compiled ``name`` on float64 arrays, as a numpy ufunc takes them: array-likes in (broadcast); a numpy
-    scalar out for scalars."""
+    scalar out for scalars. A scalar goes to the compiled scalar function (no array dispatch: the common case in
+    the loop's per-vehicle maths)."""
+    compiled: list[Callable] = []  # [loop, scalar function], filled on the first call
 
-    def face(*args: Any) -> Any:
-        arrays = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in args))
-        flat = [np.ascontiguousarray(a).ravel() for a in arrays]
-        out = np.empty(flat[0].size)
-        _compiled_loop(name)(*flat, out)
-        return out.reshape(arrays[0].shape)[()]
+    def parts() -> list[Callable]:
+        if not compiled:
+            compiled.extend((_compiled_loop(name), getattr(compiled_scalar(), name)))
+        return compiled
+
+    if name in BINARY:
+
+        def face(x: Any, y: Any) -> Any:
+            loop, element = compiled or parts()
+            a = np.asarray(x, dtype=np.float64)
+            b = np.asarray(y, dtype=np.float64)
+            if a.ndim == 0 and b.ndim == 0:
+                return np.float64(element(float(a), float(b)))
+            if a.shape != b.shape:
+                a, b = np.broadcast_arrays(a, b)
+            out = np.empty(a.shape)
+            loop(a.ravel(), b.ravel(), out.reshape(-1))
+            return out
+
+    else:
+
+        def face(x: Any) -> Any:
+            loop, element = compiled or parts()
+            a = np.asarray(x, dtype=np.float64)
+            if a.ndim == 0:
+                return np.float64(element(float(a)))
+            out = np.empty(a.shape)
+            loop(a.ravel(), out.reshape(-1))
+            return out
 
     face.__name__ = face.__qualname__ = name
     face.__doc__ = _ALGORITHMS[name].__doc__
