@@ -45,18 +45,20 @@ def probes(tmp_path_factory) -> dict[str, dict]:
     kernels are compiled (and cached where a cache is writable) once."""
     tmp = tmp_path_factory.mktemp("cpu-variants")
     out = {"default": _probe({}, tmp / "default.json")}
+    # without AVX-512 the first variant computes as the default: its canary says so without a probe of its own
+    todo = {k: v for k, v in VARIANTS.items() if k != "numpy-no-avx512" or out["default"]["canary"]["avx512f"]}
     with ThreadPoolExecutor(max_workers=2) as pool:
-        futures = {name: pool.submit(_probe, env, tmp / f"{name}.json") for name, (env, _) in VARIANTS.items()}
+        futures = {name: pool.submit(_probe, env, tmp / f"{name}.json") for name, (env, _) in todo.items()}
         out.update({name: f.result() for name, f in futures.items()})
     return out
 
 
 def _took_effect(name: str, probes: dict[str, dict]) -> None:
     env, canary = VARIANTS[name]
-    default, variant = probes["default"]["canary"], probes[name]["canary"]
+    default = probes["default"]["canary"]
     if name == "numpy-no-avx512" and not default["avx512f"]:
         pytest.skip(f"{name} ({env}): not imitable on this machine: its CPU has no AVX-512, so numpy runs as without")
-    if variant[canary] == default[canary]:
+    if probes[name]["canary"][canary] == default[canary]:
         pytest.skip(f"{name} ({env}): not imitable on this machine: its canary {canary!r} did not change")
 
 
