@@ -1,6 +1,6 @@
 """Torch's CPU kernels pinned for training, so that a training run gives the same bytes on any x86-64 CPU.
 
-Why (issue 27): torch picks its CPU code at run time from the CPU it finds, and the picks round differently.
+Why: torch picks its CPU code at run time from the CPU it finds, and the picks round differently.
 
 * ATen's own vectorised kernels (elementwise maths, reductions, the normal and Beta samplers) come in a
   ``default`` (scalar, SSE2), an ``avx2`` and an ``avx512`` build; the widest the CPU has is used. They differ in
@@ -23,7 +23,7 @@ MKL, and setting it changed no byte.
 
 Not covered: the thread count (``rampmerge train --threads``, default 1: MKL and ATen split work by it, so a
 run is reproduced at its own count), other torch/MKL versions, non-x86 CPUs (no MKL there), and numpy's own
-CPU dispatch in the env (``rampmerge.control``'s CPU-independent maths).
+CPU dispatch in the env (covered by :mod:`rampmerge.detmath` instead).
 
 ``RAMPMERGE_CPU_KERNELS=native`` leaves torch's dispatch alone (the fastest kernels this CPU has, results
 that depend on the CPU).
@@ -35,6 +35,8 @@ import logging
 import os
 import sys
 from collections.abc import MutableMapping
+
+from rampmerge.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +54,7 @@ def pin_cpu_kernels(environ: MutableMapping[str, str] | None = None) -> dict[str
     env = os.environ if environ is None else environ
     mode = env.get(SWITCH, "pinned") or "pinned"
     if mode not in SWITCH_VALUES:
-        raise ValueError(f"{SWITCH}={mode!r}: use one of {', '.join(SWITCH_VALUES)}")
+        raise ConfigError(SWITCH, mode, " or ".join(SWITCH_VALUES))
     if mode == "native":
         return {}
     for key, value in PINNED.items():
