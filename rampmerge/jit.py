@@ -1,6 +1,6 @@
 """The one way the toolkit compiles: numba ``njit`` with an on-disk cache that may fail.
 
-The sidelink kernels (``rampmerge/v2x/kernel_*.py``) and :mod:`rampmerge.detmath`'s compiled functions use it; numba
+The sidelink kernels (``rampmerge/v2x/*_kernels.py``) and :mod:`rampmerge.detmath`'s compiled functions use it; numba
 loads with the first of them a process calls, never on import. Every kernel is compiled without ``parallel`` and
 without ``fastmath``: results are the same bytes for any job count, the summation orders written in the kernels
 are the ones executed, and no ``a * b + c`` becomes an FMA (whose use would depend on the CPU).
@@ -27,14 +27,15 @@ logger = logging.getLogger(__name__)
 
 @functools.cache
 def _kernel_sources_stamp() -> tuple:
-    """(name, mtime, size) of every kernel module, this one and rampmerge/detmath.py (compiled into the kernels).
+    """(path, mtime, size) of every module under rampmerge/v2x/, this one and rampmerge/detmath.py.
 
     numba stamps a cached function with its own file only, but a kernel inlines the kernels it calls from sibling
-    modules: editing kernel_math.py would leave kernel_block.py's cached callers stale. Stamping every cache entry
-    with all kernel sources invalidates them together."""
+    modules and compiles in the module constants it reads (cause codes, row fields, the sensing window) from
+    numba-free modules beside them: editing any of those would leave cached callers stale. Stamping every cache
+    entry with the whole radio layer invalidates them together, wherever a kernel or a constant moves."""
     here = Path(__file__).resolve().parent
-    files = sorted([*(here / "v2x").glob("kernel_*.py"), Path(__file__).resolve(), here / "detmath.py"])
-    return tuple((f.name, f.stat().st_mtime, f.stat().st_size) for f in files)
+    files = sorted([*(here / "v2x").rglob("*.py"), Path(__file__).resolve(), here / "detmath.py"])
+    return tuple((str(f.relative_to(here)), f.stat().st_mtime, f.stat().st_size) for f in files)
 
 
 class _TolerantCache(FunctionCache):

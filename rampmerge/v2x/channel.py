@@ -20,9 +20,9 @@ def breakpoint_m(cfg: ChannelConfig) -> float:
 
 
 def channel_params(channel: ChannelConfig, reception: ReceptionConfig | None, noise_dbm: float) -> np.ndarray:
-    """The constants of :mod:`rampmerge.v2x.kernel_math` as one float64 vector (indices ``kernel_math.P_*``), computed
-    with :mod:`rampmerge.detmath` (the same bits on every CPU)."""
-    from rampmerge.v2x import kernel_math as k
+    """The constants of :mod:`rampmerge.v2x.channel_kernels` as one float64 vector (indices ``channel_kernels.P_*``),
+    computed with :mod:`rampmerge.detmath` (the same bits on every CPU)."""
+    from rampmerge.v2x import channel_kernels as k
 
     fc = channel.carrier_ghz
     h_eff = channel.antenna_height_m - channel.environment_height_m
@@ -48,12 +48,12 @@ def channel_params(channel: ChannelConfig, reception: ReceptionConfig | None, no
 def path_loss_db(distance_m: np.ndarray | float, cfg: ChannelConfig) -> np.ndarray:
     """WINNER+ B1 LOS path loss with a free-space floor; distance clamped at ``cfg.min_distance_m``.
 
-    The formula is :func:`rampmerge.v2x.kernel_math.path_loss_db` (the one the engine runs), here on arrays."""
-    from rampmerge.v2x import kernel_math
+    The formula is :func:`rampmerge.v2x.channel_kernels.path_loss_db` (the one the engine runs), here on arrays."""
+    from rampmerge.v2x import channel_kernels
 
     d = np.asarray(distance_m, dtype=np.float64)
     p = channel_params(cfg, None, 0.0)
-    return kernel_math.path_loss_db_many(np.ascontiguousarray(d.ravel()), p).reshape(d.shape)
+    return channel_kernels.path_loss_db_many(np.ascontiguousarray(d.ravel()), p).reshape(d.shape)
 
 
 def noise_dbm(cfg: ChannelConfig, n_rb: int) -> float:
@@ -86,14 +86,35 @@ def shadowing_db(
     It is a pure function of the link and how far its ends moved, so it needs no per-link state, is reciprocal, and
     gives identical draws to two MAC schemes whose vehicles move the same way (common random numbers). Correlation
     falls from 1 to 0 over one decorrelation distance (Gudmundson's exponential reaches 1/e there). The formula is
-    the engine's (:mod:`rampmerge.v2x.kernel_math`), here on arrays.
+    the engine's (:mod:`rampmerge.v2x.channel_kernels`), here on arrays.
     """
     shape = np.broadcast_shapes(np.shape(uid_a), np.shape(uid_b), np.shape(travelled_m))
     if cfg.shadowing_sigma_db == 0:
         return np.zeros(shape)
-    from rampmerge.v2x import kernel_math
+    from rampmerge.v2x import channel_kernels
 
     a, b, t = (np.ascontiguousarray(np.broadcast_to(x, shape).ravel()) for x in (uid_a, uid_b, travelled_m))
     p = channel_params(cfg, None, 0.0)
-    out = kernel_math.shadowing_db_many(np.uint64(key), a.astype(np.int64), b.astype(np.int64), t.astype(np.float64), p)
+    out = channel_kernels.shadowing_db_many(
+        np.uint64(key), a.astype(np.int64), b.astype(np.int64), t.astype(np.float64), p
+    )
     return out.reshape(shape)
+
+
+def reindex_knot_cache(
+    old_uids: np.ndarray, old: tuple[np.ndarray, np.ndarray, np.ndarray], act: np.ndarray, cap: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The shadowing knot cache (knot, z0, z1 per (transmitter, receiver) column; rows and columns = the vehicles
+    ``old_uids``) re-indexed to the active set ``act``: pairs present in both keep their entries, new pairs start
+    empty (knot -1). ``cap``: one more than the largest uid. The cache never changes a result (the values are a pure
+    function of the link and the knot); it saves recomputing the knot normals."""
+    n = act.size
+    new = (np.full((n, n), -1, dtype=np.int64), np.zeros((n, n)), np.zeros((n, n)))
+    pos = np.full(cap, -1, dtype=np.int64)
+    pos[old_uids] = np.arange(old_uids.size)
+    p = pos[act]
+    keep = np.flatnonzero(p >= 0)
+    if keep.size:
+        for a, b in zip(new, old, strict=True):
+            a[np.ix_(keep, keep)] = b[np.ix_(p[keep], p[keep])]
+    return new

@@ -13,15 +13,34 @@ from typing import Any, Literal
 from rampmerge.config_io import require
 from rampmerge.v2x.profiles import PROFILES, expand_sidelink, switches_of
 
-#: The MAC schemes, by the name ``v2x.mac.scheme`` takes: the one list of them (the strategies are in
-#: :data:`rampmerge.v2x.mac.STRATEGIES`). Adding a scheme: its strategy in mac.py, its name here, a test.
+#: The built-in MAC schemes, by the name ``v2x.mac.scheme`` takes (their strategies:
+#: :data:`rampmerge.v2x.mac.STRATEGIES`, a test checks that the two agree). A scheme from outside the package is
+#: added by :func:`rampmerge.v2x.mac.register_scheme`; :func:`scheme_names` lists both.
 SCHEMES: tuple[str, ...] = ("standard", "enhanced", "enhanced-resource", "random")
+_REGISTERED_SCHEMES: list[str] = []
 
 # Resource reservation intervals Rel-14 allows (TS 36.331 SL-RestrictResourceReservationPeriod: 20, 50, k*100 ms).
 ALLOWED_RRI_MS: tuple[int, ...] = (20, 50, *tuple(range(100, 1001, 100)))
 
 SENSING_WINDOW_MS = 1000
 """Sensing window length (TS 36.213 14.1.1.6: subframes n-1000 .. n-1)."""
+
+
+def scheme_names() -> tuple[str, ...]:
+    """Every name ``v2x.mac.scheme`` accepts: the built-in SCHEMES, then the registered ones in registration order."""
+    return SCHEMES + tuple(_REGISTERED_SCHEMES)
+
+
+def add_scheme_name(name: str) -> None:
+    """Accept ``name`` as ``v2x.mac.scheme`` (called by rampmerge.v2x.mac.register_scheme with the strategy)."""
+    require(name not in scheme_names(), "mac.scheme", name, "a name not already a scheme")
+    _REGISTERED_SCHEMES.append(name)
+
+
+def remove_scheme_name(name: str) -> None:
+    """Stop accepting a registered name (rampmerge.v2x.mac.unregister_scheme)."""
+    require(name in _REGISTERED_SCHEMES, "mac.scheme", name, "a registered scheme name")
+    _REGISTERED_SCHEMES.remove(name)
 
 
 @dataclass(frozen=True)
@@ -101,7 +120,8 @@ class MacConfig:
     sort without shuffle: candidates earlier in the selection window, subframe-major, win)."""
 
     def __post_init__(self) -> None:
-        require(self.scheme in SCHEMES, "mac.scheme", self.scheme, "one of " + ", ".join(SCHEMES))
+        names = scheme_names()
+        require(self.scheme in names, "mac.scheme", self.scheme, "one of " + ", ".join(names))
         require(self.rri_ms in ALLOWED_RRI_MS, "mac.rri_ms", self.rri_ms, "20, 50 or a multiple of 100 up to 1000")
         require(1 <= self.subchannels <= 20, "mac.subchannels", self.subchannels, "an integer in [1, 20]")
         require(1 <= self.t1_ms <= 4, "mac.t1_ms", self.t1_ms, "an integer in [1, 4]")

@@ -24,7 +24,14 @@ import numpy as np
 
 from rampmerge import detmath
 from rampmerge.errors import ConfigError
-from rampmerge.v2x.config import SCHEMES, SENSING_WINDOW_MS, MacConfig, ReceptionConfig
+from rampmerge.v2x.config import (
+    SENSING_WINDOW_MS,
+    MacConfig,
+    ReceptionConfig,
+    add_scheme_name,
+    remove_scheme_name,
+    scheme_names,
+)
 from rampmerge.v2x.resources import selection_window
 
 # detmath's numpy reference (the compiled functions' bits, without loading numba on import)
@@ -86,7 +93,7 @@ class Selection:
 
 class SensingStrategy:
     """A scheme: how SCIs are projected and compared with a candidate's own uses (compiled in
-    :mod:`rampmerge.v2x.kernel_mac`, where ``code`` selects the rule)."""
+    :mod:`rampmerge.v2x.mac_kernels`, where ``code`` selects the rule), and which MAC switches it runs with."""
 
     name = "base"
     code = -1
@@ -97,16 +104,21 @@ class SensingStrategy:
         """Number of the candidate's future uses that must avoid sensed reservations."""
         return counter
 
+    def options(self, cfg: MacConfig) -> np.ndarray:
+        """The kernels' option vector this scheme selects with: the config's switches (:func:`mac_options`); a
+        scheme that is a variant of a rule overrides some of them."""
+        return mac_options(cfg)
+
     def blocking_rsrp(
         self, now: int, cand_y: np.ndarray, cand_x: np.ndarray, counter: int, scis: SensedScis, p_tx: int
     ) -> np.ndarray:
         """Per candidate, the strongest sensed reservation that overlaps its own uses (-inf: none)."""
-        from rampmerge.v2x import kernel_mac
+        from rampmerge.v2x import mac_kernels
 
         y, x = _ints(cand_y), _ints(cand_x)
         y_min, y_max = (int(y.min()), int(y.max())) if y.size else (now, now)
-        proj = kernel_mac.project(self.code, now, y_min, y_max, p_tx, *_sci_arrays(scis))
-        return kernel_mac.blocking_rsrp(y, x, *proj, p_tx, self.own_uses(counter), self.match_subchannel)
+        proj = mac_kernels.project(self.code, now, y_min, y_max, p_tx, *_sci_arrays(scis))
+        return mac_kernels.blocking_rsrp(y, x, *proj, p_tx, self.own_uses(counter), self.match_subchannel)
 
 
 class StandardSensing(SensingStrategy):
@@ -134,7 +146,7 @@ class RandomSelection(SensingStrategy):
     senses = False
 
 
-#: Each MAC scheme's strategy, by the name ``v2x.mac.scheme`` uses (the names are listed once, in
+#: Each built-in MAC scheme's strategy, by the name ``v2x.mac.scheme`` uses (the names are listed once, in
 #: :data:`rampmerge.v2x.config.SCHEMES`; a test checks that the two agree).
 STRATEGIES: dict[str, Callable[[], SensingStrategy]] = {
     "standard": StandardSensing,
@@ -144,10 +156,27 @@ STRATEGIES: dict[str, Callable[[], SensingStrategy]] = {
 }
 
 
+_REGISTERED: dict[str, Callable[[], SensingStrategy]] = {}
+
+
+def register_scheme(name: str, strategy: Callable[[], SensingStrategy]) -> None:
+    """Add a MAC scheme from outside the package: ``v2x.mac.scheme = name`` then runs ``strategy()``. Its rule is
+    one of the compiled ones (``code``), its switches those its ``options`` returns."""
+    add_scheme_name(name)
+    _REGISTERED[name] = strategy
+
+
+def unregister_scheme(name: str) -> None:
+    """Remove a scheme added by :func:`register_scheme`."""
+    remove_scheme_name(name)
+    del _REGISTERED[name]
+
+
 def make_strategy(scheme: str) -> SensingStrategy:
-    if scheme not in STRATEGIES:
-        raise ConfigError("mac.scheme", scheme, "one of " + ", ".join(SCHEMES))
-    return STRATEGIES[scheme]()
+    factory = STRATEGIES.get(scheme) or _REGISTERED.get(scheme)
+    if factory is None:
+        raise ConfigError("mac.scheme", scheme, "one of " + ", ".join(scheme_names()))
+    return factory()
 
 
 def _ints(a: np.ndarray) -> np.ndarray:
@@ -174,8 +203,8 @@ def candidates_needed(cfg: MacConfig, m_total: int) -> int:
 
 
 def mac_options(cfg: MacConfig) -> np.ndarray:
-    """The switches of ``cfg`` as the kernels' int64 option vector (indices ``kernel_mac.O_*``)."""
-    from rampmerge.v2x import kernel_mac as k
+    """The switches of ``cfg`` as the kernels' int64 option vector (indices ``mac_kernels.O_*``)."""
+    from rampmerge.v2x import mac_kernels as k
 
     opts = np.zeros(k.N_OPTIONS, dtype=np.int64)
     opts[k.O_NO_HALF_DUPLEX] = not cfg.half_duplex_exclusion
@@ -198,10 +227,10 @@ def _measurements(history: SensingHistory) -> tuple[np.ndarray, np.ndarray, floa
 def _exclusion(
     now: int, counter: int, strategy: SensingStrategy, cfg: MacConfig, history: SensingHistory
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, np.ndarray]:
-    from rampmerge.v2x import kernel_mac
+    from rampmerge.v2x import mac_kernels
 
     cand_y, cand_x = selection_window(now, cfg)
-    remaining, threshold, occupied = kernel_mac.exclusion(
+    remaining, threshold, occupied = mac_kernels.exclusion(
         strategy.code,
         now,
         counter,
@@ -213,7 +242,7 @@ def _exclusion(
         cfg.threshold_step_db,
         *_sci_arrays(history.scis),
         _ints(history.own_tx_subframes),
-        mac_options(cfg),
+        strategy.options(cfg),
         *_measurements(history),
     )
     return cand_y, cand_x, remaining, float(threshold), occupied
@@ -230,7 +259,7 @@ def select_resource(
     now: int, counter: int, strategy: SensingStrategy, cfg: MacConfig, history: SensingHistory, rng: np.random.Generator
 ) -> Selection:
     """Choose the resource for a reservation triggered at subframe ``now`` with new reselection ``counter``."""
-    from rampmerge.v2x import kernel_mac
+    from rampmerge.v2x import mac_choice_kernels
 
     cand_y, cand_x, remaining, threshold, occupied = _exclusion(now, counter, strategy, cfg, history)
     m_total = cand_y.size
@@ -239,7 +268,7 @@ def select_resource(
     tie = rng.random(m_total)
     pick = rng.random()
     rssi = np.ascontiguousarray(history.rssi_mw, dtype=np.float64)
-    chosen = kernel_mac.choose(
+    chosen = mac_choice_kernels.choose(
         strategy.senses,
         now,
         cand_y,
@@ -251,7 +280,7 @@ def select_resource(
         cfg.rri_ms,
         tie,
         pick,
-        mac_options(cfg),
+        strategy.options(cfg),
         _ints(history.scis.subframe),
         _ints(history.scis.subchannel),
         occupied,

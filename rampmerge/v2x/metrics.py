@@ -11,7 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rampmerge.v2x.sidelink import CAUSE_NAMES
+from rampmerge import detmath
+from rampmerge.v2x.reception import CAUSE_NAMES
+
+CBR_THRESHOLD_DBM = -94.0
+"""S-RSSI above which a subchannel counts as busy for the channel busy ratio (TS 36.214)."""
 
 
 def over_rate(
@@ -139,3 +143,14 @@ def inter_reception_times(
     b = np.searchsorted(edges, dist, side="right") - 1
     ok = (b >= 0) & (b < edges.size - 1)
     return {"distance_bin": b[ok], "distance_m": (edges[b[ok]] + bin_m / 2), "gap_ms": gaps[ok]}
+
+
+def busy_ratio(rssi_mw: np.ndarray, own_tx: np.ndarray, noise_mw: float) -> np.ndarray:
+    """Channel busy ratio per vehicle: the share of (monitored subframe, subchannel) whose S-RSSI plus noise exceeds
+    CBR_THRESHOLD_DBM. ``rssi_mw`` (vehicle, subframe, subchannel) [mW], ``own_tx`` (vehicle, subframe): the
+    vehicle transmitted then, so did not monitor."""
+    total_dbm = 10.0 * detmath.log10(rssi_mw + noise_mw)
+    monitored = ~own_tx
+    busy = ((total_dbm > CBR_THRESHOLD_DBM) & monitored[..., None]).sum(axis=(1, 2))
+    denom = np.maximum(monitored.sum(axis=1) * rssi_mw.shape[2], 1)
+    return busy / denom

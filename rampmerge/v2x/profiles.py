@@ -1,4 +1,4 @@
-"""Named groups of sidelink and metric switches: the authors' simulation platform as a profile (issue 15).
+"""Named groups of sidelink and metric switches: the authors' simulation platform as a profile.
 
 The default configuration is 3GPP-exact (TS 36.213 14.1.1.6 as written). The paper's results come from a modified
 ns-3 C-V2X Mode 4 module whose selection, measurement, reception and AoI bookkeeping depart from the standard in

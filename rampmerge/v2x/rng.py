@@ -8,7 +8,7 @@ purpose, the words are the vehicle's own transmission count and the receiver's i
 event it belongs to, never on how many draws other vehicles made: common random numbers across MAC schemes.
 
 The hash and the uniforms and normals drawn from it are compiled with the engine's kernels
-(:mod:`rampmerge.v2x.kernel_math`: ``hash2``, ``to_uniform``, ``to_normal``); this module keeps the keys.
+(:mod:`rampmerge.v2x.rng_kernels`: ``hash2``, ``to_uniform``, ``to_normal``); this module keeps the keys.
 """
 
 from __future__ import annotations

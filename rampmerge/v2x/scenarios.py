@@ -9,7 +9,7 @@ spatial Poisson process (density U(rho_min, rho_max) per road and seed), keep a 
 transmit from ``lead_in_m`` before the area until they leave it at P, and are observed (as observers and targets)
 inside it. Interference vehicles move by a random-direction model in a box around the area, reflecting at its edges.
 Positions are frozen during the MAC warm-up ("vehicles communicate for a certain duration before the movement").
-Three options reproduce the authors' ns-3 script (issue 15, docs/v2x.md "The authors' platform"): a fixed count of
+Three options reproduce the authors' ns-3 script (docs/v2x.md "The authors' platform"): a fixed count of
 vehicles per road in a column before the area (``vehicles_per_road``), an explicit interferer box
 (``interferer_box_m``) and pauses between interferer legs (``interferer_pause_s``); their defaults are the above.
 
@@ -62,7 +62,7 @@ class MergeScenarioConfig:
     """None: each road's vehicles arrive as a Poisson process at density U(density_min, density_max). (lo, hi): each
     road gets a count U{lo..hi} instead, placed as the authors' ns-3 script places them (authors: (6, 7)): a column
     ending U(0, 5) m before the adjusting area, spaced L_a / (count - 1) + U(-3, 3) m, the main road's column
-    shifted back so both are equally far from P (see :meth:`MergeScenario._column`). Speeds are drawn as before.
+    shifted back so both are equally far from P (see :meth:`MergeScenario._column`). Speeds: as by default.
     The column reaches about L_a + 25 m upstream; the authors' vehicles all transmit from the start, so pair it with
     ``lead_in_m`` >= 250 (with the default 50 m the rear of the column is silent until it comes that close)."""
 

@@ -14,12 +14,14 @@ import pytest
 from test_regression import drive_merge_scenario
 
 from rampmerge.errors import ConfigError
-from rampmerge.v2x import kernel_block
+from rampmerge.v2x import sidelink_kernels
 from rampmerge.v2x.channel import path_loss_db
 from rampmerge.v2x.config import ChannelConfig, MacConfig, SidelinkConfig
+from rampmerge.v2x.cutoff import cutoff_distance_m
 from rampmerge.v2x.highway import Highway, HighwayConfig
+from rampmerge.v2x.reception import CAUSE_DELIVERED
 from rampmerge.v2x.scenarios import MergeScenario, MergeScenarioConfig
-from rampmerge.v2x.sidelink import CAUSE_DELIVERED, SidelinkEngine, cutoff_distance_m
+from rampmerge.v2x.sidelink import SidelinkEngine
 
 
 def _digest(batches: list, cols: tuple[str, ...], keys: tuple[str, ...]) -> str:
@@ -80,7 +82,7 @@ def test_neighbour_lists_are_every_column_within_reach(wrap):
     x = rng.uniform(-50.0, 1100.0, 300)
     x[:20] = x[20:40]  # ties
     reach = 180.0
-    ptr, idx = kernel_block.neighbour_lists(x, reach, wrap)
+    ptr, idx = sidelink_kernels.neighbour_lists(x, reach, wrap)
     for i in range(x.size):
         dx = np.abs(x - x[i])
         if wrap:

@@ -63,8 +63,8 @@ def test_engine_runs_where_no_cache_folder_is_writable(tmp_path):
 
 
 def test_hash_is_splitmix64():
-    """kernel_math.hash2 against splitmix64's finaliser written out on Python integers."""
-    from rampmerge.v2x import kernel_math
+    """rng_kernels.hash2 against splitmix64's finaliser written out on Python integers."""
+    from rampmerge.v2x import rng_kernels
 
     mask = (1 << 64) - 1
 
@@ -76,4 +76,4 @@ def test_hash_is_splitmix64():
 
     for key, word in ((0, 0), (12345, 7), (2**63 + 5, -3)):
         expected = mix(mix(key) ^ (word & mask))
-        assert int(kernel_math.hash2(np.uint64(key), np.int64(word))) == expected
+        assert int(rng_kernels.hash2(np.uint64(key), np.int64(word))) == expected

@@ -122,11 +122,14 @@ def test_selection_invariants(rows, own, counter, scheme, seed):
 
 
 def test_every_scheme_name_has_its_strategy_and_only_those():
-    """The scheme names are listed once (v2x.config.SCHEMES); the MAC has exactly one strategy for each."""
-    from rampmerge.v2x.config import SCHEMES
+    """The built-in scheme names are listed once (v2x.config.SCHEMES); the MAC has exactly one strategy for each, and
+    every accepted name (built-in or registered: tests/toys/test_toy_mac.py) makes its strategy."""
+    from rampmerge.v2x.config import SCHEMES, scheme_names
     from rampmerge.v2x.mac import STRATEGIES, make_strategy
 
     assert tuple(STRATEGIES) == SCHEMES
+    assert scheme_names()[: len(SCHEMES)] == SCHEMES
+    assert [make_strategy(s).name for s in scheme_names()] == list(scheme_names())
     assert [make_strategy(s).name for s in SCHEMES] == list(SCHEMES)
     with pytest.raises(ConfigError, match="one of standard, enhanced, enhanced-resource, random"):
         make_strategy("esb")

@@ -1,4 +1,4 @@
-"""The selection switches of issue 15 (the authors' platform) on hand-built sensing histories, and in the engine.
+"""The selection switches of the authors' platform on hand-built sensing histories, and in the engine.
 
 Every case is computed by hand for MacConfig(rri 20, T1 4, T2 20, 3 subchannels) at a selection at n = 1000: the
 candidates are y = 1004..1020 x subchannels 0..2 (M_total = 51, |S_B| = ceil(10.2) = 11, floor: 10), and each
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from rampmerge.errors import ConfigError
-from rampmerge.v2x import kernel_mac
+from rampmerge.v2x import mac_choice_kernels
 from rampmerge.v2x.config import ChannelConfig, MacConfig, SidelinkConfig
 from rampmerge.v2x.highway import Highway, HighwayConfig
 from rampmerge.v2x.mac import (
@@ -111,9 +111,9 @@ def test_sensing_delay_hides_the_last_subframes_s_rssi():
     rssi = np.zeros((1000, 3))
     rssi[996 - START, 0] = 1.0  # only position 996: candidate (1016, 0), 50 positions 996, 976, ..., 16
     y, x = np.array([1016]), np.array([0])
-    e = kernel_mac.average_rssi_mw(NOW, y, x, NO_TX, rssi, 20, 0)
+    e = mac_choice_kernels.average_rssi_mw(NOW, y, x, NO_TX, rssi, 20, 0)
     assert e[0] == pytest.approx(1.0 / 50)
-    assert kernel_mac.average_rssi_mw(NOW, y, x, NO_TX, rssi, 20, 5)[0] == 0.0  # 996 hidden: 0 over 49
+    assert mac_choice_kernels.average_rssi_mw(NOW, y, x, NO_TX, rssi, 20, 5)[0] == 0.0  # 996 hidden: 0 over 49
 
 
 # ---------------------------------------------------------------------------------------------------- RSRP measure
@@ -195,14 +195,14 @@ def test_rssi_average_db_counts_unsensed_positions_at_minus_200():
     rssi = np.zeros((1000, 3))
     rssi[984 - START, 0] = 1e-9  # -90 dBm at A's position 984
     y, x = np.array([1004]), np.array([0])
-    sensed = kernel_mac.average_rssi_db(NOW, y, x, rssi, 20, 0, np.array([984]), np.array([0]))
+    sensed = mac_choice_kernels.average_rssi_db(NOW, y, x, rssi, 20, 0, np.array([984]), np.array([0]))
     assert sensed[0] == pytest.approx((-90.0 + 49 * -200.0) / 50)
-    unsensed = kernel_mac.average_rssi_db(NOW, y, x, rssi, 20, 0, NO_TX, NO_TX)
+    unsensed = mac_choice_kernels.average_rssi_db(NOW, y, x, rssi, 20, 0, NO_TX, NO_TX)
     assert unsensed[0] == -200.0  # power but no SCI decoded there
     one_sci = (np.array([984]), np.array([0]))
-    visible = kernel_mac.average_rssi_db(NOW, y, x, rssi, 20, 15, *one_sci)
+    visible = mac_choice_kernels.average_rssi_db(NOW, y, x, rssi, 20, 15, *one_sci)
     assert visible[0] == pytest.approx((-90.0 + 49 * -200.0) / 50)  # 984 < 1000 - 15: still known
-    assert kernel_mac.average_rssi_db(NOW, y, x, rssi, 20, 16, *one_sci)[0] == -200.0  # [984, 1000) hidden
+    assert mac_choice_kernels.average_rssi_db(NOW, y, x, rssi, 20, 16, *one_sci)[0] == -200.0  # [984, 1000) hidden
 
 
 def test_rssi_spacing_100ms_averages_every_100th_subframe():

@@ -45,7 +45,8 @@ def test_mcs20_table_is_the_nist_row_and_auto_does_not_pick_it():
 
 
 def test_sinr_gain_shifts_the_tables_axis_and_the_sci_threshold():
-    from rampmerge.v2x.kernel_math import P_SCI_SINR_DB, bler_at
+    from rampmerge.v2x.channel_kernels import P_SCI_SINR_DB
+    from rampmerge.v2x.reception_kernels import bler_at
 
     rx = ReceptionConfig(rbs_per_subchannel=10, bler_table="mcs20-8rb-awgn", sci_sinr_threshold_db=-3.0)
     plain = SidelinkEngine(SidelinkConfig(reception=rx), np.random.SeedSequence(0))

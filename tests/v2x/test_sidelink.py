@@ -10,7 +10,8 @@ from rampmerge.stats import describe
 from rampmerge.v2x.config import ChannelConfig, MacConfig, SidelinkConfig
 from rampmerge.v2x.highway import Highway, HighwayConfig
 from rampmerge.v2x.metrics import PdrAccumulator, link_average_aoi
-from rampmerge.v2x.sidelink import CAUSE_COLLISION, SidelinkEngine
+from rampmerge.v2x.reception import CAUSE_COLLISION
+from rampmerge.v2x.sidelink import SidelinkEngine
 
 
 def run(n=30, length=600.0, rri=20, scheme="standard", seconds=2.0, seed=3, step_ms=100, **mac):

@@ -1,27 +1,28 @@
-"""Compiled steps 4-8 of a sensing-based selection (TS 36.213 14.1.1.6) for every scheme (numba).
+"""Compiled steps 4-7 of a sensing-based selection (TS 36.213 14.1.1.6) for every scheme (numba): projection of
+the sensed reservations, exclusion with threshold raising; the scheme codes and the MAC's option vector.
 
-:mod:`rampmerge.v2x.mac` states the schemes and their rules; this module is their one implementation. A selection
-is a few hundred scalar decisions over ~50-300 candidates, which numpy could only do through ~100 small array calls
-(Python-overhead bound); here it is one call. Candidates are any arrays (cand_y, cand_x); the engine passes the
-selection window, subframe-major.
+:mod:`rampmerge.v2x.mac` states the schemes and their rules; this module and :mod:`rampmerge.v2x.mac_choice_kernels`
+(step 8 and the draw) are their one implementation. A selection is a few hundred scalar decisions over ~50-300
+candidates, which numpy could only do through ~100 small array calls (Python-overhead bound); here it is one call.
+Candidates are any arrays (cand_y, cand_x); the engine passes the selection window, subframe-major.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from rampmerge import detmath
 from rampmerge.jit import kernel
 from rampmerge.v2x.config import SENSING_WINDOW_MS
-from rampmerge.v2x.kernel_math import dm_log10, pairwise_sum
 
 SCHEME_STANDARD = 0
 SCHEME_ENHANCED = 1  # exact projection, subframe overlap excludes
 SCHEME_ENHANCED_RESOURCE = 2  # exact projection, (subframe, subchannel) overlap excludes
 SCHEME_RANDOM = 3
 NEG_INF = -np.inf
+dm_log10 = detmath.compiled_scalar().log10
 
-# Indices into the int64 option vector of rampmerge.v2x.mac.mac_options (the switches of issue 15; all 0 / the RRI
-# reproduce TS 36.213 as before).
+# Indices into the int64 option vector of rampmerge.v2x.mac.mac_options (all 0 and the spacing = the RRI: TS 36.213).
 O_NO_HALF_DUPLEX = 0  # 1: no step 5
 O_LAST_PERIOD = 1  # 1: sensing "last-period"
 O_DELAY_MS = 2  # sensing_delay_ms
@@ -328,131 +329,3 @@ def exclusion(
             break
         threshold_dbm += step_db
     return remaining, threshold_dbm, blocking > NEG_INF
-
-
-@kernel
-def average_rssi_mw(
-    now: int,
-    cand_y: np.ndarray,
-    cand_x: np.ndarray,
-    own_tx: np.ndarray,
-    rssi_mw: np.ndarray,
-    spacing: int,
-    delay: int,
-) -> np.ndarray:
-    """Step 8 metric E_x,y: linear mean S-RSSI over monitored subframes y - j spacing (j >= 1) in the window (the
-    last ``delay`` subframes before now count as unmonitored: sensing_delay_ms).
-
-    The sum runs over every j up to the latest candidate's, with 0 where a subframe is out of the window or
-    unmonitored, in numpy's pairwise order (the order the replaced ``sum(axis=1)`` used)."""
-    start = now - SENSING_WINDOW_MS
-    m = cand_y.size
-    n_j = (cand_y.max() - start) // spacing + 1 if m else 1
-    unmonitored = np.zeros(SENSING_WINDOW_MS, dtype=np.bool_)
-    for k in range(own_tx.size):
-        t = own_tx[k] - start
-        if 0 <= t < SENSING_WINDOW_MS:
-            unmonitored[t] = True
-    for t in range(max(SENSING_WINDOW_MS - delay, 0), SENSING_WINDOW_MS):
-        unmonitored[t] = True
-    out = np.zeros(m)
-    vals = np.empty(n_j)
-    for i in range(m):
-        count = 0
-        for jj in range(n_j):
-            past = cand_y[i] - (jj + 1) * spacing
-            row = min(max(past - start, 0), SENSING_WINDOW_MS - 1)
-            if start <= past < now and not unmonitored[row]:
-                vals[jj] = rssi_mw[row, cand_x[i]]
-                count += 1
-            else:
-                vals[jj] = 0.0
-        total = pairwise_sum(vals, 0, n_j)
-        out[i] = total / count if count > 0 else 0.0
-    return out
-
-
-@kernel
-def average_rssi_db(
-    now: int,
-    cand_y: np.ndarray,
-    cand_x: np.ndarray,
-    rssi_mw: np.ndarray,
-    spacing: int,
-    delay: int,
-    sci_sub: np.ndarray,
-    sci_ch: np.ndarray,
-) -> np.ndarray:
-    """rssi_average "db" (the authors' step 8): the mean in dB of the S-RSSI over every position y - j spacing
-    (j >= 1) of the window, a position counting as -200 dBm unless an SCI the MAC knows of (before now - delay) was
-    sensed there on the candidate's subchannel and the subchannel carried power (own-transmission subframes have no
-    SCI, so they count as -200 too)."""
-    start = now - SENSING_WINDOW_MS
-    n_ch = rssi_mw.shape[1]
-    sensed = np.zeros((SENSING_WINDOW_MS, n_ch), dtype=np.bool_)
-    for k in range(sci_sub.size):
-        row = sci_sub[k] - start
-        if 0 <= row < SENSING_WINDOW_MS and sci_sub[k] < now - delay and 0 <= sci_ch[k] < n_ch:
-            sensed[row, sci_ch[k]] = True
-    m = cand_y.size
-    out = np.empty(m)
-    for i in range(m):
-        total = 0.0
-        n_pos = 0
-        past = cand_y[i] - spacing
-        while past >= start:
-            if past < now:
-                row = past - start
-                n_pos += 1
-                p = rssi_mw[row, cand_x[i]]
-                total += 10.0 * dm_log10(p) if sensed[row, cand_x[i]] and p > 0.0 else EMPTY_DBM
-            past -= spacing
-        out[i] = total / n_pos if n_pos > 0 else EMPTY_DBM
-    return out
-
-
-@kernel
-def choose(
-    senses: bool,
-    now: int,
-    cand_y: np.ndarray,
-    cand_x: np.ndarray,
-    remaining: np.ndarray,
-    need: int,
-    own_tx: np.ndarray,
-    rssi_mw: np.ndarray,
-    p_tx: int,
-    tie: np.ndarray,
-    pick: float,
-    opts: np.ndarray,
-    sci_sub: np.ndarray,
-    sci_ch: np.ndarray,
-    occupied: np.ndarray,
-) -> int:
-    """Step 8 and the draw: S_B = the ``need`` remaining candidates of lowest E (ties by ``tie``, or by candidate
-    order under sb_ties "earliest"), then the candidate at ``pick`` in S_B. Returns its index in the candidate
-    arrays. ``sci_sub``/``sci_ch`` (the sensed SCIs) serve rssi_average "db", ``occupied`` (exclusion's) sensing
-    "last-period" (an unoccupied candidate's E is the empty value); ``p_tx`` is the RRI."""
-    idx = np.flatnonzero(remaining)
-    if senses:
-        spacing, delay = opts[O_RSSI_SPACING_MS], opts[O_DELAY_MS]
-        if opts[O_RSSI_DB]:
-            e = average_rssi_db(now, cand_y[idx], cand_x[idx], rssi_mw, spacing, delay, sci_sub, sci_ch)
-        else:
-            e = average_rssi_mw(now, cand_y[idx], cand_x[idx], own_tx, rssi_mw, spacing, delay)
-        if opts[O_LAST_PERIOD]:
-            empty = EMPTY_DBM if opts[O_RSSI_DB] else 0.0
-            for i in range(idx.size):
-                if not occupied[idx[i]]:
-                    e[i] = empty
-        if opts[O_SB_EARLIEST]:
-            # a stable sort of S_A in candidate order (the selection window's, subframe-major), no shuffle
-            order = np.argsort(e, kind="mergesort")
-        else:
-            # lexsort((tie, e)) as two stable sorts: by tie, then by e
-            by_tie = np.argsort(tie[idx], kind="mergesort")
-            order = by_tie[np.argsort(e[by_tie], kind="mergesort")]
-        s_b = idx[order[:need]]
-    else:
-        s_b = idx
-    return s_b[min(int(pick * s_b.size), s_b.size - 1)]
