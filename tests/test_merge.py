@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rampmerge.config import config_from_dict
-from rampmerge.control.takeover import MergeTakeover
+from rampmerge.control.takeover import MergeControl
 from rampmerge.errors import ConfigError
 from rampmerge.seeding import split_seed
 from rampmerge.sim.loop import Episode, run_episode
@@ -56,8 +56,8 @@ def test_move_to_xy_pose_equals_bicycle_pose(default_net):
     checked = 0
     with Episode(config, split_seed(2), default_net) as ep:
         while ep.advance():
-            tk: MergeTakeover = ep.takeover
-            for vid, mv in tk.active.items():
+            tk: MergeControl = ep.takeover
+            for vid, mv in ep.referee.active.items():
                 if len(mv.steers) == 0:
                     continue  # just taken over: the pose is SUMO's own
                 x, y, phi = tk.front_bumper(mv)
@@ -86,7 +86,7 @@ def test_default_stays_sumo_lane_changing(default_net):
 
 
 def test_sumo_env_protocol_and_determinism():
-    from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
+    from rampmerge.envs.sumo_env import SumoEnvConfig, SumoMergeEnv
 
     config = config_from_dict({"sim": {"duration_s": 12.0}})
 
@@ -204,14 +204,14 @@ def test_lateral_only_takes_the_acceleration_from_cacc_and_the_steering_from_the
     config = config_from_dict({"merge": {"controller": "rl", "policy": str(tmp_path / "p.npz"),
                                          "lateral_only": lateral_only}, "sim": {"duration_s": 12.0}})  # fmt: skip
     seen = []
-    command = MergeTakeover.command
+    command = MergeControl.command
 
     def spy(self, mv, believed, cacc_speed_mps, action):
         v = float(mv.state.speed_mps[0])
         command(self, mv, believed, cacc_speed_mps, action)
         seen.append((v, cacc_speed_mps, mv.last_accel_mps2, mv.steers[-1]))
 
-    monkeypatch.setattr(MergeTakeover, "command", spy)
+    monkeypatch.setattr(MergeControl, "command", spy)
     run_episode(config, split_seed(2), default_net)
     v, v_cacc, accel, steer = (np.array(c) for c in zip(*seen, strict=True))
     assert len(seen) > 50

@@ -20,7 +20,9 @@ to roughly [-1, 1]); x and y are scaled by the ramp's L_m and R_w, read from the
 :class:`~rampmerge.nets.geometry.RampGeometry` (or fixed by a policy file: a policy keeps the divisors it
 was trained with, :class:`ObservationSpec`); ``normalise=False`` returns physical units.
 
-Two observation sets (``ObservationConfig.observation_set``):
+The observation sets (``ObservationConfig.observation_set``), one :class:`ObservationType` each, registered by
+name in :data:`OBSERVATION_TYPES` (:func:`register_observation`; each type owns its entries, their divisors and
+how its columns are built):
 
 * ``"paper"``: the 9 entries above (:data:`OBS_NAMES`).
 * ``"extended"``: the same 9 first, then for the nearest leader and follower their lateral offset
@@ -31,54 +33,98 @@ Two observation sets (``ObservationConfig.observation_set``):
   information about the others, so a vehicle level with the ego in the main lane and one level with it in
   the acceleration lane look the same (every collision of the shipped policy was that case, docs/rl.md).
   An absent neighbour has dx = +-range, dv = dy = vy = 0 and the ego's own lane.
+
+Adding a set: build an :class:`ObservationType` (its entries with their divisors, and a ``columns`` function of a
+:class:`Neighbourhood`) and pass it to :func:`register_observation` (tests/toys/toy_observation.py does it).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Literal
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rampmerge import detmath
 from rampmerge.config_io import require
+from rampmerge.control.kinematics import Kinematics, NeighbourIndex, find_neighbours, lane_index
 from rampmerge.nets.geometry import RampGeometry
 
-OBS_DIM = 9
-OBS_NAMES: tuple[str, ...] = ("x", "y_r", "y_f", "v", "phi", "dx_prev", "dv_prev", "dx_foll", "dv_foll")
-ObservationSet = Literal["paper", "extended"]
-OBSERVATION_SETS: tuple[str, ...] = ("paper", "extended")
-_NEIGHBOUR_LATERAL = ("dy", "vy", "lane")
-EXTENDED_OBS_NAMES: tuple[str, ...] = (
-    *OBS_NAMES,
-    *(f"{q}_prev" for q in _NEIGHBOUR_LATERAL),
-    *(f"{q}_foll" for q in _NEIGHBOUR_LATERAL),
-    *(f"{q}_prev2" for q in ("dx", "dv", *_NEIGHBOUR_LATERAL)),
-    *(f"{q}_foll2" for q in ("dx", "dv", *_NEIGHBOUR_LATERAL)),
-    "delta",
-)
-EXTENDED_OBS_DIM = len(EXTENDED_OBS_NAMES)
+FloatArray = NDArray[np.float64]
+
+ObservationSet = str
+"""The name of a registered observation set (a key of :data:`OBSERVATION_TYPES`)."""
+
+
+@dataclass(frozen=True)
+class ObservationType:
+    """One observation set: its entries in order, each with the :class:`ObservationConfig` divisor that normalises
+    it, and how its columns are built from a :class:`Neighbourhood` (as highway-env's ObservationType)."""
+
+    name: str
+    entries: tuple[tuple[str, str | None], ...]
+    """(entry name, the :class:`ObservationConfig` attribute it is divided by; None: unscaled), in order."""
+    columns: Callable[[Neighbourhood], list[FloatArray]]
+    """The entries' physical values, one (n,) array per entry, in :attr:`entries` order."""
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(name for name, _ in self.entries)
+
+    @property
+    def dim(self) -> int:
+        return len(self.entries)
+
+    def scales(self, cfg: ObservationConfig) -> FloatArray:
+        """Divisors per entry, read from ``cfg``."""
+        return np.array([1.0 if divisor is None else getattr(cfg, divisor) for _, divisor in self.entries])
+
+
+OBSERVATION_TYPES: dict[str, ObservationType] = {}
+"""The observation sets by name; "paper" and "extended" are registered below, others by
+:func:`register_observation`."""
+
+
+def register_observation(observation_type: ObservationType) -> ObservationType:
+    """Make ``observation_type`` selectable as ``observation_set`` (a name taken by another type is an error)."""
+    known = OBSERVATION_TYPES.get(observation_type.name)
+    if known is not None and known is not observation_type:
+        raise ValueError(f"observation set {observation_type.name!r} is registered already")
+    OBSERVATION_TYPES[observation_type.name] = observation_type
+    return observation_type
+
+
+def unregister_observation(name: str) -> None:
+    """Withdraw a set given to :func:`register_observation` (the shipped "paper" and "extended" stay)."""
+    if name in OBSERVATION_SETS:
+        raise ValueError(f"observation set {name!r} ships with rampmerge and stays registered")
+    OBSERVATION_TYPES.pop(name, None)
+
+
+def observation_sets() -> tuple[str, ...]:
+    """The names of the registered observation sets."""
+    return tuple(OBSERVATION_TYPES)
+
+
+def observation_type(observation_set: str) -> ObservationType:
+    return OBSERVATION_TYPES[observation_set]
 
 
 def observation_names(observation_set: str) -> tuple[str, ...]:
     """The entries of an observation set, in order."""
-    return EXTENDED_OBS_NAMES if observation_set == "extended" else OBS_NAMES
+    return observation_type(observation_set).names
 
 
 def observation_dim(observation_set: str) -> int:
-    return len(observation_names(observation_set))
-
-
-FloatArray = NDArray[np.float64]
+    return observation_type(observation_set).dim
 
 
 @dataclass(frozen=True)
-class ObservationConfig:
-    """Neighbour search and normalisation constants of the observation, and the ramp it observes."""
+class ObservationDivisors:
+    """The sensing range and the divisors of the observation: the one list of them. A run's
+    :class:`ObservationConfig` and a policy file's :class:`ObservationSpec` both carry these fields."""
 
-    wheelbase_m: float = 4.5
-    """L in y_f = y_r + L sin(Phi) (paper: the wheelbase, 4.5 m)."""
     sensing_range_m: float = 100.0
     """Neighbours farther than this in x count as absent; dx is clipped to it (m)."""
     gap_scale_m: float = 100.0
@@ -92,6 +138,17 @@ class ObservationConfig:
     """dv / 10 m/s."""
     lateral_speed_scale_mps: float = 2.0
     """vy / 2 m/s (extended set only): a lane change at 1-2 m/s maps to about 1."""
+
+
+DIVISOR_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ObservationDivisors))
+
+
+@dataclass(frozen=True)
+class ObservationConfig(ObservationDivisors):
+    """Neighbour search and normalisation constants of the observation, and the ramp it observes."""
+
+    wheelbase_m: float = 4.5
+    """L in y_f = y_r + L sin(Phi) (paper: the wheelbase, 4.5 m)."""
     geometry: RampGeometry = field(default_factory=RampGeometry)
     """The ramp: x is divided by its L_m, y by its R_w (:attr:`x_scale_m`, :attr:`y_scale_m`)."""
     observation_set: ObservationSet = "paper"
@@ -102,24 +159,16 @@ class ObservationConfig:
     """y divisor fixed by a policy file (the R_w it was trained on); None: the geometry's R_w."""
 
     def __post_init__(self) -> None:
-        for name in (
-            "wheelbase_m",
-            "sensing_range_m",
-            "gap_scale_m",
-            "speed_scale_mps",
-            "heading_scale_rad",
-            "rel_speed_scale_mps",
-            "lateral_speed_scale_mps",
-        ):
+        for name in ("wheelbase_m", *DIVISOR_FIELDS):
             require(getattr(self, name) > 0, f"observation.{name}", getattr(self, name), "> 0")
         for name in ("fixed_x_scale_m", "fixed_y_scale_m"):
             value = getattr(self, name)
             require(value is None or value > 0, f"observation.{name}", value, "> 0 or unset")
         require(
-            self.observation_set in OBSERVATION_SETS,
+            self.observation_set in OBSERVATION_TYPES,
             "env.observation",
             self.observation_set,
-            " or ".join(OBSERVATION_SETS),
+            " or ".join(observation_sets()),
         )
 
     @property
@@ -138,41 +187,21 @@ class ObservationConfig:
 
     def scales(self) -> FloatArray:
         """Divisors per observation entry, in :func:`observation_names` order."""
-        r = self.gap_scale_m
-        v = self.rel_speed_scale_mps
-        y, vy = self.y_scale_m, self.lateral_speed_scale_mps
-        paper = [self.x_scale_m, y, y, self.speed_scale_mps, self.heading_scale_rad, r, v, r, v]
-        if self.observation_set == "paper":
-            return np.array(paper)
-        return np.array([*paper, y, vy, 1.0, y, vy, 1.0, r, v, y, vy, 1.0, r, v, y, vy, 1.0, self.heading_scale_rad])
+        return observation_type(self.observation_set).scales(self)
 
     def spec(self) -> ObservationSpec:
         """What a policy file records of this observation (every divisor, the set, the range)."""
         return ObservationSpec(
-            observation_set=self.observation_set,
-            sensing_range_m=self.sensing_range_m,
-            gap_scale_m=self.gap_scale_m,
-            speed_scale_mps=self.speed_scale_mps,
-            heading_scale_rad=self.heading_scale_rad,
-            rel_speed_scale_mps=self.rel_speed_scale_mps,
-            lateral_speed_scale_mps=self.lateral_speed_scale_mps,
-            x_scale_m=self.x_scale_m,
-            y_scale_m=self.y_scale_m,
+            observation_set=self.observation_set, **{name: getattr(self, name) for name in SPEC_FIELDS}
         )
 
 
 @dataclass(frozen=True)
-class ObservationSpec:
+class ObservationSpec(ObservationDivisors):
     """The observation a policy was trained on, as its file records it (:mod:`rampmerge.control.policy_numpy`):
     the set and every divisor, so a run feeds the policy exactly what it learnt on, whatever the config says."""
 
     observation_set: ObservationSet = "paper"
-    sensing_range_m: float = 100.0
-    gap_scale_m: float = 100.0
-    speed_scale_mps: float = 25.0
-    heading_scale_rad: float = 0.2617993877991494
-    rel_speed_scale_mps: float = 10.0
-    lateral_speed_scale_mps: float = 2.0
     x_scale_m: float = 175.0
     """The L_m of the training ramp (the paper's 175 m for every file before format 3)."""
     y_scale_m: float = 3.75
@@ -180,18 +209,12 @@ class ObservationSpec:
 
     def config(self, wheelbase_m: float, geometry: RampGeometry) -> ObservationConfig:
         """The observation config that reproduces this spec on ``geometry`` (x, y divisors fixed)."""
+        fixed = {"x_scale_m": "fixed_x_scale_m", "y_scale_m": "fixed_y_scale_m"}
         return ObservationConfig(
             wheelbase_m=wheelbase_m,
-            sensing_range_m=self.sensing_range_m,
-            gap_scale_m=self.gap_scale_m,
-            speed_scale_mps=self.speed_scale_mps,
-            heading_scale_rad=self.heading_scale_rad,
-            rel_speed_scale_mps=self.rel_speed_scale_mps,
-            lateral_speed_scale_mps=self.lateral_speed_scale_mps,
             geometry=geometry,
             observation_set=self.observation_set,
-            fixed_x_scale_m=self.x_scale_m,
-            fixed_y_scale_m=self.y_scale_m,
+            **{fixed.get(name, name): getattr(self, name) for name in SPEC_FIELDS},
         )
 
     @property
@@ -199,99 +222,126 @@ class ObservationSpec:
         return observation_dim(self.observation_set)
 
 
+SPEC_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ObservationSpec) if f.name != "observation_set")
+"""The divisors (and the sensing range) of :class:`ObservationSpec`, in its order: a format-3 policy file stores
+each as ``observation_<name>`` (:mod:`rampmerge.control.policy_numpy`)."""
+
+
 @dataclass(frozen=True)
-class Kinematics:
-    """Rear-axle x, y (m), speed (m/s) and heading (rad) of n vehicles, arrays of shape (n,), and the age of
-    information of each entry."""
+class Neighbourhood:
+    """What an :class:`ObservationType` builds its columns from: the egos, the others, the neighbour indices and
+    the quantities several sets share (computed once per observation)."""
 
-    x_m: FloatArray
-    y_m: FloatArray
-    speed_mps: FloatArray
-    heading_rad: FloatArray
-    age_s: FloatArray | None = None
-    """How old each entry is (s; a belief's ``at_s - generated_s``, 0 for ground truth). Left out it is zeros: the
-    observation ignores it, the backup shield's AoI inflation (:mod:`rampmerge.control.shield`) reads it."""
-
-    def __post_init__(self) -> None:
-        if self.age_s is None:
-            object.__setattr__(self, "age_s", np.zeros_like(np.asarray(self.x_m, dtype=np.float64)))
-
-    @classmethod
-    def of(
-        cls,
-        x_m: ArrayLike,
-        y_m: ArrayLike,
-        speed_mps: ArrayLike,
-        heading_rad: ArrayLike = 0.0,
-        age_s: ArrayLike = 0.0,
-    ) -> Kinematics:
-        arrays = np.broadcast_arrays(
-            *(np.atleast_1d(np.asarray(a, dtype=np.float64)) for a in (x_m, y_m, speed_mps, heading_rad, age_s))
-        )
-        return cls(*(a.copy() for a in arrays))
-
-    def subset(self, mask: NDArray[np.bool_]) -> Kinematics:
-        """The entries where ``mask`` holds (ages included)."""
-        return Kinematics(
-            self.x_m[mask], self.y_m[mask], self.speed_mps[mask], self.heading_rad[mask], self.age_s[mask]
-        )
-
-    def __len__(self) -> int:
-        return int(self.x_m.shape[0])
+    egos: Kinematics
+    others: Kinematics
+    cfg: ObservationConfig
+    nb: NeighbourIndex
+    steer_rad: ArrayLike = 0.0
+    """The egos' applied steering angles (rad)."""
 
     @property
-    def longitudinal_speed_mps(self) -> FloatArray:
-        return self.speed_mps * detmath.cos(self.heading_rad)
+    def front_y_m(self) -> FloatArray:
+        """y_f = y_r + L sin(Phi)."""
+        return self.egos.y_m + self.cfg.wheelbase_m * detmath.sin(self.egos.heading_rad)
+
+    def pick(self, index: NDArray[np.int64], values: FloatArray, absent: FloatArray | float) -> FloatArray:
+        """``values[index]`` per ego, ``absent`` where the index is -1."""
+        has = index >= 0
+        if len(self.others) == 0:
+            return np.broadcast_to(np.asarray(absent, dtype=np.float64), (len(self.egos),)).copy()
+        return np.where(has, values[np.where(has, index, 0)], absent)
+
+    def relative(self, index: NDArray[np.int64], absent_dx: float) -> tuple[FloatArray, FloatArray]:
+        """(dx, dv) of the neighbour ``index``: dx clipped to the range, an absent one at ``absent_dx``, dv 0."""
+        r = self.cfg.sensing_range_m
+        other_vx = self.others.longitudinal_speed_mps if len(self.others) > 0 else np.zeros(0)
+        dx = self.pick(index, self.others.x_m, np.nan) - self.egos.x_m
+        dv = self.egos.longitudinal_speed_mps - self.pick(index, other_vx, np.nan)
+        has = index >= 0
+        return np.clip(np.where(has, dx, absent_dx), -r, r), np.where(has, dv, 0.0)
+
+    def lateral(self, index: NDArray[np.int64]) -> list[FloatArray]:
+        """[dy, vy, lane] of the neighbour ``index``: an absent one has dy = vy = 0 and the ego's own lane."""
+        others, has_others = self.others, len(self.others) > 0
+        lane_width_m = self.cfg.geometry.lane_width_m
+        has = index >= 0
+        dy = np.where(has, self.pick(index, others.y_m, np.nan) - self.egos.y_m, 0.0)
+        vy = self.pick(index, others.speed_mps * detmath.sin(others.heading_rad) if has_others else np.zeros(0), 0.0)
+        ego_lane = lane_index(self.egos.y_m, lane_width_m)
+        lane = self.pick(index, lane_index(others.y_m, lane_width_m) if has_others else np.zeros(0), ego_lane)
+        return [dy, vy, lane]
 
 
-@dataclass(frozen=True)
-class NeighbourIndex:
-    """Index into ``others`` of each ego's nearest vehicle ahead / behind, -1 where none; ``leader2`` and
-    ``follower2`` are the second-nearest ones."""
-
-    leader: NDArray[np.int64]
-    follower: NDArray[np.int64]
-    leader2: NDArray[np.int64] | None = None
-    follower2: NDArray[np.int64] | None = None
-
-
-def _nearest_two(usable: NDArray[np.bool_], key: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Per row, the index of the smallest and second-smallest ``key`` among ``usable`` (-1 where none); ties go
-    to the lower index (a stable sort)."""
-    masked = np.where(usable, key, np.inf)
-    order = np.argsort(masked, axis=1, kind="stable")
-    count = usable.sum(axis=1)
-    first = np.where(count >= 1, order[:, 0], -1)
-    second = np.where(count >= 2, order[:, 1], -1) if order.shape[1] > 1 else np.full(len(first), -1)
-    return first.astype(np.int64), second.astype(np.int64)
+def _paper_columns(h: Neighbourhood) -> list[FloatArray]:
+    r = h.cfg.sensing_range_m
+    e = h.egos
+    return [
+        e.x_m,
+        e.y_m,
+        h.front_y_m,
+        e.speed_mps,
+        e.heading_rad,
+        *h.relative(h.nb.leader, r),
+        *h.relative(h.nb.follower, -r),
+    ]
 
 
-def find_neighbours(
-    egos: Kinematics, others: Kinematics, self_index: ArrayLike | None = None, sensing_range_m: float = np.inf
-) -> NeighbourIndex:
-    """Nearest (and second-nearest) vehicle strictly ahead (leader) and at-or-behind (follower) in x, per ego.
-
-    ``self_index[i]`` is ego i's own index in ``others`` (excluded), or -1 when ``others`` does not contain it.
-    Ties in x go to the lower index.
-    """
-    n, m = len(egos), len(others)
-    if m == 0:
-        none = np.full(n, -1, dtype=np.int64)
-        return NeighbourIndex(none, none.copy(), none.copy(), none.copy())
-    dx = others.x_m[None, :] - egos.x_m[:, None]  # (n, m)
-    usable = np.abs(dx) <= sensing_range_m
-    if self_index is not None:
-        idx = np.asarray(self_index, dtype=np.int64)
-        rows = np.nonzero(idx >= 0)[0]
-        usable[rows, idx[rows]] = False
-    leader, leader2 = _nearest_two(usable & (dx > 0), dx)
-    follower, follower2 = _nearest_two(usable & (dx <= 0), -dx)
-    return NeighbourIndex(leader, follower, leader2, follower2)
+def _extended_columns(h: Neighbourhood) -> list[FloatArray]:
+    r, nb = h.cfg.sensing_range_m, h.nb
+    return [
+        *_paper_columns(h),
+        *h.lateral(nb.leader),
+        *h.lateral(nb.follower),
+        *h.relative(nb.leader2, r),
+        *h.lateral(nb.leader2),
+        *h.relative(nb.follower2, -r),
+        *h.lateral(nb.follower2),
+        np.broadcast_to(np.asarray(h.steer_rad, dtype=np.float64), (len(h.egos),)),
+    ]
 
 
-def lane_index(y_m: FloatArray, lane_width_m: float) -> FloatArray:
-    """The index of the nearest lane centre (y = k R_w): -1 the acceleration lane, 0 the rightmost main lane."""
-    return np.maximum(np.round(np.asarray(y_m) / lane_width_m), -1.0)
+_PAPER_ENTRIES: tuple[tuple[str, str | None], ...] = (
+    ("x", "x_scale_m"),
+    ("y_r", "y_scale_m"),
+    ("y_f", "y_scale_m"),
+    ("v", "speed_scale_mps"),
+    ("phi", "heading_scale_rad"),
+    ("dx_prev", "gap_scale_m"),
+    ("dv_prev", "rel_speed_scale_mps"),
+    ("dx_foll", "gap_scale_m"),
+    ("dv_foll", "rel_speed_scale_mps"),
+)
+
+
+def _lateral_entries(suffix: str) -> tuple[tuple[str, str | None], ...]:
+    return ((f"dy_{suffix}", "y_scale_m"), (f"vy_{suffix}", "lateral_speed_scale_mps"), (f"lane_{suffix}", None))
+
+
+def _second_entries(suffix: str) -> tuple[tuple[str, str | None], ...]:
+    return ((f"dx_{suffix}", "gap_scale_m"), (f"dv_{suffix}", "rel_speed_scale_mps"), *_lateral_entries(suffix))
+
+
+PAPER = register_observation(ObservationType("paper", _PAPER_ENTRIES, _paper_columns))
+EXTENDED = register_observation(
+    ObservationType(
+        "extended",
+        (
+            *_PAPER_ENTRIES,
+            *_lateral_entries("prev"),
+            *_lateral_entries("foll"),
+            *_second_entries("prev2"),
+            *_second_entries("foll2"),
+            ("delta", "heading_scale_rad"),
+        ),
+        _extended_columns,
+    )
+)
+OBS_NAMES = PAPER.names
+OBS_DIM = PAPER.dim
+EXTENDED_OBS_NAMES = EXTENDED.names
+EXTENDED_OBS_DIM = EXTENDED.dim
+OBSERVATION_SETS = ("paper", "extended")
+"""The sets rampmerge ships (:func:`observation_sets` also lists those registered since)."""
 
 
 def build_observation(
@@ -305,41 +355,8 @@ def build_observation(
     """Observations (n, ``cfg.dim``) of the egos among ``others``, and the neighbour indices used;
     ``steer_rad``: the egos' applied steering angles (the extended set's last entry, divided by 15 degrees)."""
     nb = find_neighbours(egos, others, self_index, cfg.sensing_range_m)
-    r = cfg.sensing_range_m
-    y_f = egos.y_m + cfg.wheelbase_m * detmath.sin(egos.heading_rad)
-    ego_vx = egos.longitudinal_speed_mps
-    has_others = len(others) > 0
-    other_vx = others.longitudinal_speed_mps if has_others else np.zeros(0)
-    ego_lane = lane_index(egos.y_m, cfg.geometry.lane_width_m)
-
-    def pick(index: NDArray[np.int64], values: FloatArray, absent: FloatArray | float) -> FloatArray:
-        has = index >= 0
-        if not has_others:
-            return np.broadcast_to(np.asarray(absent, dtype=np.float64), (len(egos),)).copy()
-        return np.where(has, values[np.where(has, index, 0)], absent)
-
-    def relative(index: NDArray[np.int64], absent_dx: float) -> tuple[FloatArray, FloatArray]:
-        dx = pick(index, others.x_m, np.nan) - egos.x_m
-        dv = ego_vx - pick(index, other_vx, np.nan)
-        has = index >= 0
-        return np.clip(np.where(has, dx, absent_dx), -r, r), np.where(has, dv, 0.0)
-
-    def lateral(index: NDArray[np.int64]) -> list[FloatArray]:
-        has = index >= 0
-        dy = np.where(has, pick(index, others.y_m, np.nan) - egos.y_m, 0.0)
-        vy = pick(index, others.speed_mps * detmath.sin(others.heading_rad) if has_others else np.zeros(0), 0.0)
-        lane = pick(index, lane_index(others.y_m, cfg.geometry.lane_width_m) if has_others else np.zeros(0), ego_lane)
-        return [dy, vy, lane]
-
-    dx_p, dv_p = relative(nb.leader, r)
-    dx_f, dv_f = relative(nb.follower, -r)
-    columns = [egos.x_m, egos.y_m, y_f, egos.speed_mps, egos.heading_rad, dx_p, dv_p, dx_f, dv_f]
-    if cfg.observation_set == "extended":
-        columns += lateral(nb.leader) + lateral(nb.follower)
-        columns += [*relative(nb.leader2, r), *lateral(nb.leader2)]
-        columns += [*relative(nb.follower2, -r), *lateral(nb.follower2)]
-        columns.append(np.broadcast_to(np.asarray(steer_rad, dtype=np.float64), (len(egos),)))
-    obs = np.stack(columns, axis=-1)
+    kind = observation_type(cfg.observation_set)
+    obs = np.stack(kind.columns(Neighbourhood(egos, others, cfg, nb, steer_rad)), axis=-1)
     if normalise:
-        obs = obs / cfg.scales()
+        obs = obs / kind.scales(cfg)
     return obs, nb

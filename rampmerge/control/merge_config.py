@@ -10,8 +10,8 @@ from dataclasses import dataclass
 from typing import Literal
 
 from rampmerge.config_io import require
+from rampmerge.control.controller_registry import controller_names, is_controller
 
-MergeController = Literal["sumo-lc", "cacc-tp", "rl"]
 OnViolation = Literal["continue", "remove"]
 ShieldName = Literal["none", "predictive", "backup"]
 SHIELDS: tuple[str, ...] = ("none", "predictive", "backup")
@@ -30,9 +30,10 @@ class MergeConfig:
     bicycle model integrates (a, delta) and the pose goes to SUMO with ``moveToXY(keepRoute=2)``.
     """
 
-    controller: MergeController = "sumo-lc"
-    """"sumo-lc" (SUMO's lane changing, no takeover), "cacc-tp" (CACC + two-point steering baseline) or "rl"
-    (the exported PPO policy ``policy``)."""
+    controller: str = "sumo-lc"
+    """"sumo-lc" (SUMO's lane changing, no takeover), "cacc-tp" (CACC + two-point steering baseline), "rl"
+    (the exported PPO policy ``policy``), another name of :mod:`rampmerge.control.controller_registry`, or a
+    ``"module:function"`` controller factory."""
     policy: str = ""
     """Path of the exported actor (``.npz``, :mod:`rampmerge.control.policy_numpy`) for ``controller = "rl"``;
     relative paths are resolved from the working directory, then from the repository root."""
@@ -95,6 +96,12 @@ class MergeConfig:
     after P (m; half cosine)."""
 
     def __post_init__(self) -> None:
+        require(
+            is_controller(self.controller),
+            "merge.controller",
+            self.controller,
+            "one of " + ", ".join(controller_names()) + ", or 'module:function'",
+        )
         require(self.wheelbase_m > 0, "merge.wheelbase_m", self.wheelbase_m, "> 0")
         require(0 < self.max_steer_deg < 60, "merge.max_steer_deg", self.max_steer_deg, "0 < deg < 60")
         require(

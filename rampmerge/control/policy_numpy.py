@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rampmerge import detmath
-from rampmerge.control.mdp import OBSERVATION_SETS, ObservationSpec
+from rampmerge.control.mdp import SPEC_FIELDS, ObservationSpec, observation_sets
 from rampmerge.errors import ConfigError
 
 FORMAT_VERSION = 3
@@ -40,21 +40,11 @@ ACTION_MODES: tuple[str, ...] = ("full", "lateral_only")
 ACTION_DIMS = {"full": 2, "lateral_only": 1}
 N_OUTPUTS = 4
 """Outputs of the last layer of a full-action actor: (concentration1, concentration0) x (a, delta)."""
-SPEC_FIELDS: tuple[str, ...] = (
-    "sensing_range_m",
-    "gap_scale_m",
-    "speed_scale_mps",
-    "heading_scale_rad",
-    "rel_speed_scale_mps",
-    "lateral_speed_scale_mps",
-    "x_scale_m",
-    "y_scale_m",
-)
-"""The divisors of :class:`~rampmerge.control.mdp.ObservationSpec` a format-3 file stores as ``observation_<name>``."""
 
 
 def spec_arrays(spec: ObservationSpec) -> dict[str, np.ndarray]:
-    """The arrays a format-3 file records of the observation (``observation_set`` and every divisor)."""
+    """The arrays a format-3 file records of the observation: ``observation_set``, then every divisor as
+    ``observation_<name>`` (:data:`~rampmerge.control.mdp.SPEC_FIELDS`, in :class:`ObservationSpec`'s order)."""
     arrays = {f"observation_{name}": np.array(float(getattr(spec, name))) for name in SPEC_FIELDS}
     return {"observation_set": np.array(spec.observation_set), **arrays}
 
@@ -166,7 +156,7 @@ class NumpyPolicy:
                 values[name] = float(get(f"observation_{name}", "f", 0))
                 if not values[name] > 0:
                     raise error(f"observation_{name} > 0 (file has {values[name]})")
-            spec = ObservationSpec(observation_set=text("observation_set", OBSERVATION_SETS), **values)
+            spec = ObservationSpec(observation_set=text("observation_set", observation_sets()), **values)
             rate_limit = float(get("steer_rate_limit_deg_per_s", "f", 0))
             if not rate_limit >= 0:
                 raise error(f"steer_rate_limit_deg_per_s >= 0 (file has {rate_limit})")

@@ -62,7 +62,7 @@ from numpy.typing import NDArray
 from rampmerge import detmath
 from rampmerge.config_io import require
 from rampmerge.control import bicycle, collision
-from rampmerge.control.mdp import Kinematics, lane_index
+from rampmerge.control.kinematics import Kinematics, lane_index
 from rampmerge.detmath import scalar
 
 #: The range of ``merge.shield_backup_horizon_s`` (s): below 1 s a rear-end case is caught only once even the
@@ -313,7 +313,7 @@ def follower_in_lane(
     ego: bicycle.BicycleState, others: Kinematics, bike: bicycle.BicycleConfig, lane_width_m: float
 ) -> NDArray[np.bool_]:
     """Others wholly behind the ego (body centre at least one length behind in x) in its lane: on the same lane
-    (:func:`rampmerge.control.mdp.lane_index`, where the ramp below the acceleration lane counts as that lane, the
+    (:func:`~rampmerge.control.kinematics.lane_index`, where the ramp below the acceleration lane counts as the
     lane it feeds) or overlapping it laterally (body centres less than a width apart in y). Their distance is
     theirs to keep."""
     cx, cy = bicycle.body_centre_from_rear_axle(ego.x_m[0], ego.y_m[0], ego.heading_rad[0], bike.wheelbase_m)

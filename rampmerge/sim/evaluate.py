@@ -1,7 +1,7 @@
 """``rampmerge evaluate``: a merge controller over N held-out seeds (numpy policy, no torch).
 
 Seeds are ``first_seed + i`` (default first seed 1_000_000); training episodes use root seeds >= 2**40
-(:mod:`rampmerge.rl.parallel_env`), so the two sets are disjoint. Every episode is the loop as
+(:mod:`rampmerge.envs.workers`), so the two sets are disjoint. Every episode is the loop as
 ``rampmerge run`` runs it (``merge.on_violation = "continue"``: a violating vehicle keeps driving and counts
 as a failure). Per merging vehicle the outcome is the first of: a Hard-C violation (``collision`` by SAT,
 ``road_edge``), ``success`` (rear axle reached O without a violation), or ``timeout`` (still before O at the
@@ -61,8 +61,8 @@ def evaluation_config(
 def _ramp_finished(ep) -> bool:
     """Every inserted ramp vehicle has an outcome: taken over and finished, or (sumo-lc) merged or collided."""
     n_ramp = sum(spec.origin == "ramp" for spec in ep.specs) - ep.result.not_inserted
-    if ep.takeover is not None:
-        return len(ep.takeover.outcomes) >= n_ramp
+    if ep.referee is not None:
+        return len(ep.referee.outcomes) >= n_ramp
     done = set(_lane_change_outcomes(ep.result.events, ep.origin_of, final=False))
     return len(done) >= n_ramp
 
@@ -134,15 +134,15 @@ def _joined(values: list[float]) -> str:
 def evaluate_seed(config: ExperimentConfig, seed: int) -> dict[str, object]:
     """One episode (:func:`run_until_merged`): its summary row (see rampmerge.sim.runner) plus per-vehicle
     outcome counts and what happened at O (``o_*``: ";"-joined values per vehicle that reached O)."""
-    from rampmerge.control.takeover import outcome_counts
     from rampmerge.sim.loop import TRAJECTORY_COLUMNS
     from rampmerge.sim.outputs import table
+    from rampmerge.sim.referee import outcome_counts
     from rampmerge.sim.runner import summary_of
 
     ep, result = run_until_merged(config, seed)
     traj = table(result.trajectory_rows, TRAJECTORY_COLUMNS)
     summary = summary_of(config, seed, result, traj)
-    outcomes = result.merge_outcomes if ep.takeover is not None else _lane_change_outcomes(result.events, ep.origin_of)
+    outcomes = result.merge_outcomes if ep.referee is not None else _lane_change_outcomes(result.events, ep.origin_of)
     counts = outcome_counts(outcomes)
     o = at_o(config, result.trajectory_rows)
     return {
@@ -188,8 +188,8 @@ def policy_digest(path: str) -> str | None:
     import numpy as np
 
     from rampmerge.control.policy_numpy import EXPORTED, NumpyPolicy
-    from rampmerge.control.takeover import resolve_policy_path
     from rampmerge.errors import ConfigError
+    from rampmerge.sim.wiring import resolve_policy_path
 
     if not path:
         return None

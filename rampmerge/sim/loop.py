@@ -9,9 +9,10 @@ Each 0.1 s step:
 5. actuation: ``setSpeed`` for every vehicle, every step. There is one code path in every belief mode;
    no vehicle is ever handed back to SUMO's own leader search.
 Lane changes stay with SUMO's sublane model (SL2015) unless ``merge.controller`` takes merging vehicles
-over from P to O (:mod:`rampmerge.control.takeover`): in step 2 their Hard-C checks run on the new poses, they
-hand back at O and new ones are taken over at P; in steps 4-5 their controller (CACC-TP or the RL policy)
-drives the bicycle model and the pose goes to SUMO with ``moveToXY`` instead of ``setSpeed``.
+over from P to O: in step 2 the referee (:mod:`rampmerge.sim.referee`) runs their Hard-C checks on the new
+poses, they hand back at O and new ones are taken over at P; in steps 4-5 their controller
+(:mod:`rampmerge.control.takeover`: CACC-TP, the RL policy, ...) drives the bicycle model and the pose goes to
+SUMO with ``moveToXY`` instead of ``setSpeed``.
 
 :class:`Episode` is the steppable form (``advance`` = steps 1-3, ``actuate`` = steps 4-5), used by the RL
 environment; :func:`run_episode` drives it and gives the records.
@@ -34,19 +35,15 @@ from rampmerge.config import ExperimentConfig
 from rampmerge.control.bicycle import lateral_jerk_mps3
 from rampmerge.control.cacc import FollowRequest, follow_request, free_flow_speed_mps, prefers_sensor
 from rampmerge.control.leaders import STANDSTILL_MPS, Footprint, footprints, look_ahead_m, view_ahead
-from rampmerge.control.takeover import (
-    NO_LANE_CHANGE_MODE,
-    SUMO_DEFAULT_LANE_CHANGE_MODE,
-    MergeTakeover,
-    MergeVehicle,
-)
+from rampmerge.control.takeover import MergeControl, MergeVehicle
 from rampmerge.nets.build import net_for
 from rampmerge.nets.check import check_net_matches
 from rampmerge.nets.frame import NetFrame, load_frame
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
 from rampmerge.seeding import RunSeeds
-from rampmerge.sim.session import OFF_ROAD, CollisionRecord, SumoSession
-from rampmerge.sim.wiring import make_beliefs, make_takeover
+from rampmerge.sim.referee import Referee
+from rampmerge.sim.session import NO_LANE_CHANGE_MODE, SUMO_DEFAULT_LANE_CHANGE_MODE, CollisionRecord, SumoSession
+from rampmerge.sim.wiring import make_beliefs, make_referee, make_takeover
 from rampmerge.traffic import VehicleSpec, inflow_vehicles, platoon_vehicles
 
 log = logging.getLogger(__name__)
@@ -146,7 +143,7 @@ class Episode:
         beliefs: BeliefProvider | None = None,
         specs: list[VehicleSpec] | None = None,
         log_beliefs: bool = False,
-        takeover: MergeTakeover | None = None,
+        takeover: MergeControl | None = None,
         output_dir: Path | None = None,
     ) -> None:
         self.config = config
@@ -165,6 +162,7 @@ class Episode:
         self.takeover = takeover
         if takeover is None and config.merge.takes_over:
             self.takeover = make_takeover(config)
+        self.referee: Referee | None = None if self.takeover is None else make_referee(self.takeover)
         self.origin_of = {s.vehicle_id: s.origin for s in self.specs}
         self.result = EpisodeResult(self.specs)
         self.session = SumoSession(config, net_path, frame, seeds.sumo_seed, output_dir=output_dir)
@@ -223,67 +221,56 @@ class Episode:
         self.provider.update(t, truth)
         if self.k == 0 and self.config.traffic.mode == "platoon":
             result.not_inserted = session.pending_count()
-        if self.over and self.takeover is not None:
-            for vid in list(self.takeover.active):
-                mv = self.takeover.finish(vid, self.takeover.active[vid].violation or "timeout")
+        if self.over and self.referee is not None:
+            for vid in list(self.referee.active):
+                mv = self.referee.finish(vid, self.referee.active[vid].violation or "timeout")
                 self._record_merge_vehicle(mv)
         return True
 
     def _own_dynamics(self, truth: dict[str, VehicleState]) -> None:
         """A taken-over vehicle's speed and acceleration are its bicycle model's: SUMO sees only the poses of
         ``moveToXY`` and keeps reporting the speed the vehicle had when it was taken over, with zero acceleration
-        (measured: 7.3 m/s median difference over a PPO episode, net on or off). Before this, everything that read
-        the truth of a merging vehicle (its followers' CACC, the beliefs of others, trajectories, the objective's
-        a^2 and jerk terms) saw that frozen speed."""
-        for vid, mv in self.takeover.active.items():
+        (measured: 7.3 m/s median difference over a PPO episode, net on or off). Without this, everything that
+        reads the truth of a merging vehicle (its followers' CACC, the beliefs of others, trajectories, the
+        objective's a^2 and jerk terms) would see that frozen speed."""
+        for vid, mv in self.referee.active.items():
             s = truth.get(vid)
             if s is not None:
                 truth[vid] = replace(s, speed_mps=float(mv.state.speed_mps[0]), accel_mps2=mv.last_accel_mps2)
 
     def _merge_checks(self, t: float, truth: dict[str, VehicleState]) -> list[str]:
         """Hard-C on the taken-over vehicles' new poses, handback at O, takeover at P; returns removed ids."""
-        tk, result = self.takeover, self.result
-        ids = list(truth)
-        xs = np.array([s.x_m for s in truth.values()])
-        ys = np.array([s.y_m for s in truth.values()])
-        phis = np.array([s.heading_rad for s in truth.values()])
-        corners = tk.boxes_from_front(xs, ys, phis)
-        ref_xy = np.stack([xs, ys], axis=-1).reshape(-1, 2)
+        referee, result = self.referee, self.result
+        findings = referee.hard_checks(truth)
         removed = []
-        for vid in list(tk.active):
-            mv = tk.active[vid]
+        for vid in list(referee.active):
+            mv = referee.active[vid]
             if vid not in truth:  # left the net (cannot happen before O, but never crash on it)
-                self._record_merge_vehicle(tk.finish(vid, mv.violation or "timeout"))
+                self._record_merge_vehicle(referee.finish(vid, mv.violation or "timeout"))
                 continue
-            # off every lane of the net (SUMO found none for the pose) is a road-edge violation as well
-            kind = "road_edge" if truth[vid].road == OFF_ROAD else tk.hard_check(mv, ids, corners, ref_xy)
+            kind = findings[vid]
             if kind and not mv.violation:
                 mv.violation = kind
                 result.events.append((t, "hard_violation", vid, "", kind))
-            if kind and tk.merge.on_violation == "remove":
-                self._record_merge_vehicle(tk.finish(vid, kind))
+            if kind and referee.merge.on_violation == "remove":
+                self._record_merge_vehicle(referee.finish(vid, kind))
                 self.session.remove_vehicle(vid)
                 self._removed.add(vid)
                 removed.append(vid)
                 result.events.append((t, "removal", vid, "", kind))
-            elif mv.x_m >= 0.0:
-                self._record_merge_vehicle(tk.finish(vid, mv.violation or "success"))
+            elif referee.reached_o(mv):
+                self._record_merge_vehicle(referee.finish(vid, mv.violation or "success"))
                 self.session.set_lane_change_mode(vid, SUMO_DEFAULT_LANE_CHANGE_MODE)
                 result.events.append((t, "handover", vid, "", f"{mv.mode}->cacc"))
         for vid, s in truth.items():
-            if (
-                vid not in tk.active
-                and vid not in tk.outcomes
-                and self.origin_of.get(vid) == "ramp"
-                and s.lane_id == self.frame.acceleration_lane_id
-            ):
-                mv = tk.take_over(vid, t, s.x_m, s.y_m, s.speed_mps, s.heading_rad)
+            if referee.due_at_p(vid, s, self.origin_of.get(vid), self.frame.acceleration_lane_id):
+                mv = referee.take_over(self.takeover.start(vid, t, s.x_m, s.y_m, s.speed_mps, s.heading_rad))
                 self.session.set_lane_change_mode(vid, NO_LANE_CHANGE_MODE)
                 result.events.append((t, "handover", vid, "", f"cacc->{mv.mode}"))
         return removed
 
     def _record_merge_vehicle(self, mv: MergeVehicle) -> None:
-        self.result.merge_outcomes[mv.vehicle_id] = self.takeover.outcomes[mv.vehicle_id]
+        self.result.merge_outcomes[mv.vehicle_id] = self.referee.outcomes[mv.vehicle_id]
         self.result.merge_shielded_steps[mv.vehicle_id] = mv.shielded_steps
         self.result.merge_backup_unsafe_steps[mv.vehicle_id] = mv.backup_unsafe_steps
         if mv.lateral_accels:
@@ -353,7 +340,7 @@ class Episode:
         )
         binding: FollowRequest | None = None
         first: FollowRequest | None = None
-        taken_over = self.takeover is not None and vid in self.takeover.active
+        taken_over = self.referee is not None and vid in self.referee.active
         for lv in views:
             for r in lv.requests:
                 answer = session.follow_speed(
@@ -379,7 +366,7 @@ class Episode:
         t, truth, dt = self.time_s, self.truth, self.dt
         emergency_dv = vehicle.emergency_decel_mps2 * dt
         accel_dv = vehicle.accel_mps2 * dt
-        active = self.takeover.active if self.takeover is not None else {}
+        active = self.referee.active if self.referee is not None else {}
         rows = result.trajectory_rows
         nan = float("nan")
         for vid, s in truth.items():
@@ -418,7 +405,7 @@ class Episode:
 
     def release(self, vehicle_id: str, outcome: str) -> MergeVehicle:
         """End a taken-over vehicle's control and take it out of SUMO (the RL environment's time limit)."""
-        mv = self.takeover.finish(vehicle_id, outcome)
+        mv = self.referee.finish(vehicle_id, outcome)
         self._record_merge_vehicle(mv)
         self.session.remove_vehicle(vehicle_id)
         self._removed.add(vehicle_id)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from lxml import etree
 
-from rampmerge.config import VehicleConfig
 from rampmerge.nets.geometry import RampGeometry
 from rampmerge.sim.vtypes import VTYPE_ID, vtype_attributes
 from rampmerge.traffic import ROUTES, VehicleSpec
+from rampmerge.traffic_config import VehicleConfig
 
 
 def routes_xml(specs: list[VehicleSpec], vehicle: VehicleConfig, geometry: RampGeometry) -> etree._ElementTree:

@@ -46,6 +46,11 @@ _live_session: SumoSession | None = None
 #: Road label of a vehicle SUMO could not map onto any lane (only after ``moveToXY`` far off the road).
 OFF_ROAD = "OFFROAD"
 
+#: SUMO's default lane-change mode (a taken-over vehicle gets it back at O) and "no lane changes of SUMO's own"
+#: (while its own controller steers it from P to O).
+SUMO_DEFAULT_LANE_CHANGE_MODE = 1621
+NO_LANE_CHANGE_MODE = 0
+
 
 def _libsumo():
     try:
@@ -287,7 +292,7 @@ class SumoSession:
         self._ls.vehicle.setSpeedMode(vehicle_id, speed_mode)
 
     def set_lane_change_mode(self, vehicle_id: str, mode: int) -> None:
-        """SUMO's lane-change mode bitset (0: no lane changes of SUMO's own; 1621: SUMO's default)."""
+        """SUMO's lane-change mode bitset (:data:`NO_LANE_CHANGE_MODE`, :data:`SUMO_DEFAULT_LANE_CHANGE_MODE`)."""
         self._ls.vehicle.setLaneChangeMode(vehicle_id, mode)
 
     def move_to_xy(self, vehicle_id: str, x_m: float, y_m: float, heading_rad: float) -> None:

@@ -48,7 +48,7 @@ from rampmerge.v2x.sidelink import SidelinkEngine
 ROAD_CODE = {name: code for code, name in enumerate(ROAD_NAMES)}
 INTERFERER_PREFIX = "interferer."
 _LATEST_COLUMNS = ("generation_ms", "delivery_ms", "x_m", "y_m", "speed_mps", "heading_rad", "road")
-"""The columns of the newest-packet matrices, in kernel_latest.keep_latest's order."""
+"""The columns of the newest-packet matrices, in beliefs_kernels.keep_latest's order."""
 
 
 def dead_reckon(
@@ -59,7 +59,7 @@ def dead_reckon(
     return x_m + travelled * detmath.cos(heading_rad), y_m + travelled * detmath.sin(heading_rad)
 
 
-def v2x_provider(context: ProviderContext) -> V2XBeliefs:
+def v2x_provider(context: ProviderContext[ExperimentConfig, NetFrame]) -> V2XBeliefs:
     """``beliefs.mode = "v2x"``: the MAC scheme and every radio parameter come from ``v2x``."""
     return V2XBeliefs(context.config, context.seed, context.frame, log=context.log)
 
@@ -79,7 +79,7 @@ class V2XBeliefs:
         self._p_projected_m = frame.lanes[frame.acceleration_lane_id].projected_start_m
         self._left_sidelink: set[str] = set()
         self._engine = SidelinkEngine(config.v2x, child_seed(v2x_seed, V2X_ENGINE))
-        from rampmerge.v2x.kernel_latest import keep_latest  # numba loads with the engine, not on import
+        from rampmerge.v2x.beliefs_kernels import keep_latest  # numba loads with the engine, not on import
 
         self._keep_latest = keep_latest
         self._phase_rng = np.random.default_rng(child_seed(v2x_seed, V2X_PHASES))

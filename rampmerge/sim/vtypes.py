@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from lxml import etree
 
-from rampmerge.config import VehicleConfig
 from rampmerge.nets.geometry import RampGeometry
+from rampmerge.traffic_config import VehicleConfig
 
 VTYPE_ID = "cacc"
 

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rampmerge.control import bicycle, collision
-from rampmerge.control.mdp import Kinematics
+from rampmerge.control.kinematics import Kinematics
 from rampmerge.control.shield import ShieldConfig, hold_lane_steer_rad, predicted_conflict
 
 BIKE = bicycle.BicycleConfig()

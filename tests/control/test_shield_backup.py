@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from rampmerge.config import ExperimentConfig, config_from_dict
 from rampmerge.control import bicycle, collision
-from rampmerge.control.mdp import Kinematics
+from rampmerge.control.kinematics import Kinematics
 from rampmerge.control.merge_config import MergeConfig
 from rampmerge.control.shield import (
     BackupConfig,
