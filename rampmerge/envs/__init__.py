@@ -1,25 +1,54 @@
-"""Gymnasium and PettingZoo faces of the merge task over one process-isolated SUMO core (torch-free).
+"""The merge task as environments (torch-free): the slot env core, its worker processes and the public faces.
+
+The slot protocol and its implementations, which PPO drives (:mod:`rampmerge.rl`):
+
+* :mod:`.protocol`: the slot protocol (:class:`~rampmerge.envs.protocol.SlotEnv`, ``StepResult``, outcomes);
+* :mod:`.sumo_env`: :class:`~rampmerge.envs.sumo_env.SumoMergeEnv`, one SUMO episode per ``reset(seed)``, with
+  :mod:`.level_start` (level starts) and :mod:`.belief_mixture` (per-episode belief conditions);
+* :mod:`.kinematic_env`: a SUMO-free test bed on the same protocol;
+* :mod:`.workers`: N slot envs in spawned worker processes; :mod:`.ray_workers`: the same on Ray actors;
+* :mod:`.cursor`: the episode-seed cursor that a rollout walks.
+
+The faces, for other libraries (need the ``envs`` extra: gymnasium, pettingzoo; see docs/rl.md):
 
 * :class:`~rampmerge.envs.gym_env.MergeEnv`: single agent, registered as ``rampmerge/Merge-v0`` on import
   (``import rampmerge.envs; gymnasium.make("rampmerge/Merge-v0")``), as highway-env registers its ids;
 * :class:`~rampmerge.envs.parallel.MergeParallelEnv`: every merging vehicle under takeover is an agent;
-* :class:`~rampmerge.envs.core.MergeCore`: one :class:`~rampmerge.rl.sumo_env.SumoMergeEnv` in its own spawned
-  process (libsumo runs one simulation per process).
+* :class:`~rampmerge.envs.core.MergeCore`: one ``SumoMergeEnv`` in its own spawned process (libsumo runs one
+  simulation per process).
 
-Needs the ``envs`` extra (gymnasium, pettingzoo). See docs/rl.md.
+With gymnasium and pettingzoo installed, importing this package registers the Gymnasium id and loads both faces;
+without them it loads neither (``rampmerge train`` needs only the slot env), and naming a face raises the
+ImportError of its missing package.
 """
 
 from __future__ import annotations
 
-import gymnasium
-
-from rampmerge.envs.gym_env import MergeEnv
-from rampmerge.envs.parallel import MergeParallelEnv
+import importlib
+import importlib.util
+from typing import Any
 
 ENV_ID = "rampmerge/Merge-v0"
 """The Gymnasium id of :class:`MergeEnv`."""
 
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="rampmerge.envs.gym_env:MergeEnv")
+_FACES = {"MergeEnv": "rampmerge.envs.gym_env", "MergeParallelEnv": "rampmerge.envs.parallel"}
+
+if all(importlib.util.find_spec(name) is not None for name in ("gymnasium", "pettingzoo")):
+    import gymnasium
+
+    # The faces load here, before any env exists, so that their modules outlive every env at interpreter exit
+    # (MergeCore.__del__ closes its worker then).
+    from rampmerge.envs.gym_env import MergeEnv
+    from rampmerge.envs.parallel import MergeParallelEnv
+
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="rampmerge.envs.gym_env:MergeEnv")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _FACES:  # without the envs extra: the face's own ImportError names the missing package
+        return getattr(importlib.import_module(_FACES[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["ENV_ID", "MergeEnv", "MergeParallelEnv"]

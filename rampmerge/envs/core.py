@@ -1,4 +1,4 @@
-"""One :class:`~rampmerge.rl.sumo_env.SumoMergeEnv` in its own spawned process: the core of every public env.
+"""One :class:`~rampmerge.envs.sumo_env.SumoMergeEnv` in its own spawned process: the core of every public env.
 
 libsumo runs one simulation per process, so each env instance (a Gymnasium env, a PettingZoo env, one member of a
 ``gymnasium.vector.AsyncVectorEnv``) owns a worker process that owns the SUMO session; the env talks to it over a
@@ -24,10 +24,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rampmerge.config import ExperimentConfig, experiment_config_of, load_config
+from rampmerge.envs.protocol import StepResult
+from rampmerge.envs.sumo_env import SumoEnvConfig, SumoMergeEnv
 from rampmerge.errors import ConfigError
 from rampmerge.procs import context as worker_context
-from rampmerge.rl.protocol import StepResult
-from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
 from rampmerge.seeding import env_episode_seed
 
 MAX_EMPTY_SCENARIOS = 100
@@ -82,7 +82,7 @@ def _snapshot(env: SumoMergeEnv) -> dict[str, Any]:
     snap: dict[str, Any] = {"geometry": env.config.geometry, "time_s": float("nan"), "vehicles": []}
     if ep is None:
         return snap
-    active = ep.takeover.active if ep.takeover is not None else {}
+    active = ep.referee.active if ep.referee is not None else {}
     snap["time_s"] = float(ep.time_s)
     snap["vehicles"] = [
         {

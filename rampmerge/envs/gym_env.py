@@ -34,8 +34,8 @@ from rampmerge.config import ExperimentConfig
 from rampmerge.config_io import from_mapping
 from rampmerge.control import mdp
 from rampmerge.envs.core import MergeCore, ScenarioLike, ScenarioSeeds, resolve_scenario
+from rampmerge.envs.sumo_env import SumoEnvConfig
 from rampmerge.errors import ConfigError
-from rampmerge.rl.sumo_env import SumoEnvConfig
 
 RENDER_MODES = ("rgb_array",)
 """The render modes of the merge envs (besides None)."""
@@ -95,7 +95,7 @@ class MergeEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ``config``: the scenario (an ``ExperimentConfig``, its mapping, a TOML path, or None for the paper's);
     ``lateral_only``: steer only (1-D action); ``render_mode``: None or ``"rgb_array"``; ``env_config``: the
-    RL view (:class:`~rampmerge.rl.sumo_env.SumoEnvConfig` or its mapping; ``n_slots`` is forced to 1);
+    RL view (:class:`~rampmerge.envs.sumo_env.SumoEnvConfig` or its mapping; ``n_slots`` is forced to 1);
     ``width_px``, ``height_px``: the rendered frame's size.
     """
 

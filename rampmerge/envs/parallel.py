@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
-from rampmerge.config import MAX_VEHICLES_PER_RUN, ExperimentConfig
+from rampmerge.config import ExperimentConfig
 from rampmerge.config_io import require
 from rampmerge.envs.core import Decision, MergeCore, ScenarioLike, ScenarioSeeds, resolve_scenario
 from rampmerge.envs.gym_env import (
@@ -41,7 +41,8 @@ from rampmerge.envs.gym_env import (
     observation_space,
     resolve_env_config,
 )
-from rampmerge.rl.sumo_env import SumoEnvConfig
+from rampmerge.envs.sumo_env import SumoEnvConfig
+from rampmerge.traffic_config import MAX_VEHICLES_PER_RUN
 
 DEFAULT_SLOTS = 16
 """Agents driving at once (the paper's densities put at most 7 vehicles on the ramp)."""

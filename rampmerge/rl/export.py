@@ -14,8 +14,8 @@ import torch
 from torch import nn
 
 from rampmerge.atomic import write_bytes_atomic
-from rampmerge.control.mdp import OBSERVATION_SETS, ObservationSpec
-from rampmerge.control.policy_numpy import ACTION_MODES, FORMAT_VERSION, LEGACY_GAP_SCALE_M, SPEC_FIELDS, spec_arrays
+from rampmerge.control.mdp import SPEC_FIELDS, ObservationSpec, observation_sets
+from rampmerge.control.policy_numpy import ACTION_MODES, FORMAT_VERSION, LEGACY_GAP_SCALE_M, spec_arrays
 from rampmerge.errors import ConfigError
 from rampmerge.rl.models import BetaHead, NetworkConfig, build_actor
 
@@ -209,9 +209,9 @@ def export_checkpoint_npz(
         observation, divisors = None, [math.nan]
     if observation is None or not all(math.isfinite(v) and v > 0 for v in divisors):
         raise ConfigError(field, str(checkpoint), "a checkpoint whose observation divisors are positive numbers")
-    if observation.observation_set not in OBSERVATION_SETS:
+    if observation.observation_set not in observation_sets():
         raise ConfigError(
-            field, str(checkpoint), f"a checkpoint whose observation_set is {' or '.join(OBSERVATION_SETS)}"
+            field, str(checkpoint), f"a checkpoint whose observation_set is {' or '.join(observation_sets())}"
         )
     try:
         rate_limit = float(state.get("steer_rate_limit_deg_per_s", 0.0))

@@ -12,8 +12,8 @@ from typing import TypeVar
 
 from rampmerge.config import ExperimentConfig
 from rampmerge.control.mdp import OBS_DIM, ObservationSpec
+from rampmerge.envs.sumo_env import SumoEnvConfig
 from rampmerge.errors import ConfigError
-from rampmerge.rl.sumo_env import SumoEnvConfig
 
 N = TypeVar("N")
 

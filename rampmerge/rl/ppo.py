@@ -1,21 +1,20 @@
-"""PPO on TorchRL for the multi-agent merge: hyperparameters, rollout, update, checkpoints, progress CSV.
+"""PPO on TorchRL for the multi-agent merge, top to bottom as CleanRL's ``ppo_continuous_action.py`` reads.
 
-Reads top to bottom: :class:`PPOConfig` -> :func:`collect` (rollout on a :class:`~rampmerge.rl.protocol.MergeEnv`)
--> :func:`~rampmerge.rl.advantage.flatten_valid` + GAE -> :meth:`PPOTrainer.update` (ClipPPOLoss over
-minibatches drawn without replacement from a replay buffer, Adam) -> :meth:`PPOTrainer.save`.
+1. config: :class:`PPOConfig`;
+2. rollout: :func:`collect`, the stochastic policy on a :class:`~rampmerge.envs.protocol.SlotEnv` (a plain loop
+   over the slot protocol: the environment exposes a variable set of agents as slots with a validity mask and
+   lives in numpy);
+3. advantage: :func:`advantages`, per-agent GAE on the valid entries (:mod:`rampmerge.rl.advantage`);
+4. loss: :func:`make_loss`, TorchRL's ClipPPOLoss with explicit tensordict keys;
+5. update: :func:`update`, epochs of minibatches drawn without replacement from a replay buffer, Adam;
+6. the loop: :class:`PPOTrainer` (one iteration = 2-5 plus the progress row) and :func:`train`.
 
-The rollout comes from :func:`collect` (a plain loop over the slot protocol: the environment exposes a
-variable set of agents as slots with a validity mask and lives in numpy) or, with ``collector =
-"torchrl"``, from a TorchRL ``Collector`` over the public TorchRL env
-(:mod:`rampmerge.rl.torchrl_env`, :mod:`rampmerge.rl.collector`), bit-identical and slightly slower;
-everything after it (GAE, loss, buffer, optimiser) is TorchRL's.
+The public TorchRL env :class:`rampmerge.rl.torchrl_env.MergeTorchEnv` rolls out the same transitions
+(tests/rl/test_torchrl_env_rollout.py). Checkpoints, progress.csv and TensorBoard are :mod:`rampmerge.rl.ppo_io`.
 """
 
 from __future__ import annotations
 
-import csv
-import importlib.util
-import io
 import logging
 import time
 from collections.abc import Callable
@@ -29,31 +28,22 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.data.replay_buffers.samplers import SamplerWithoutReplacement
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import ClipPPOLoss
-from torchrl.record.loggers import Logger
+from torchrl.objectives.value import GAE
 
-from rampmerge.atomic import write_bytes_atomic, write_text_atomic
+from rampmerge.atomic import write_text_atomic
 from rampmerge.config_io import require
-from rampmerge.errors import ConfigError
+from rampmerge.envs.cursor import EnvCursor, Rollout
+from rampmerge.envs.protocol import SlotEnv
+from rampmerge.rl import ppo_io
 from rampmerge.rl.advantage import compute_advantages, flatten_valid, make_gae
-from rampmerge.rl.collector import collect_with_collector
-from rampmerge.rl.cursor import EnvCursor, Rollout
 from rampmerge.rl.export import load_actor_npz, load_checkpoint
 from rampmerge.rl.models import LOG_PROB_KEY, OBS_KEY, NetworkConfig, build_actor, build_critic
-from rampmerge.rl.protocol import MergeEnv
+from rampmerge.rl.ppo_io import CHECKPOINT_NAME, LOGGERS, PROGRESS_NAME
 
 log = logging.getLogger(__name__)
 
-CHECKPOINT_NAME = "checkpoint.pt"
-PROGRESS_NAME = "progress.csv"
 
-#: ``PPOConfig.logger`` values; TensorBoard's event files go into this folder of the run.
-LOGGERS = ("csv", "tensorboard")
-TENSORBOARD_DIR = "tensorboard"
-
-#: What a checkpoint must hold to resume from it (besides ``progress`` and the metadata).
-CHECKPOINT_KEYS = ("actor", "critic", "optimizer", "iteration", "env_steps", "episode", "torch_rng")
-
-
+# -- 1. config ---------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PPOConfig:
     """PPO hyperparameters. Defaults from the authors' public code unless marked as a deviation."""
@@ -86,11 +76,6 @@ class PPOConfig:
     reward_scale: float = 0.01
     """Deviation: rewards are multiplied by this for learning (returns of order -800 .. 150 would otherwise
     make the value loss dominate the clipped gradient); logged episode rewards stay unscaled."""
-    collector: str = "slots"
-    """Who runs the rollout: ``"slots"`` (:func:`collect`, our loop over the slot protocol) or ``"torchrl"``
-    (a TorchRL ``Collector`` over the public env :class:`rampmerge.rl.torchrl_env.MergeTorchEnv`). Both give
-    the same rollout bit for bit (tested), so the same training; the TorchRL path costs ~0.4 ms more per env
-    step (``make bench``: experiments/bench/bench_train.py)."""
     logger: str = "csv"
     """Where the per-iteration progress row goes besides progress.csv (always written): ``"csv"`` (nowhere
     else) or ``"tensorboard"`` (also TorchRL's ``TensorboardLogger``, into ``OUT/tensorboard/``, one scalar per
@@ -100,7 +85,7 @@ class PPOConfig:
     seed: int = 0
     """Root seed: torch's generator and the environment's episode seeds derive from it (see rampmerge.seeding)."""
     init_policy: str = ""
-    """Fine-tuning (issue 14): start the actor from this exported policy (``.npz``, e.g. a shipped one) instead
+    """Fine-tuning: start the actor from this exported policy (``.npz``, e.g. a shipped one) instead
     of random weights; "" = from scratch. Its action mode, observation set and every divisor must be this
     training's (checked before the env starts). The critic starts fresh (the file holds no critic: see
     ``critic_warmup_iterations``). A resumed run continues from its checkpoint and does not read it again."""
@@ -121,7 +106,6 @@ class PPOConfig:
         require(self.entropy_coeff >= 0, "ppo.entropy_coeff", self.entropy_coeff, ">= 0")
         require(self.reward_scale > 0, "ppo.reward_scale", self.reward_scale, "> 0")
         require(self.iterations >= 0, "ppo.iterations", self.iterations, ">= 0")
-        require(self.collector in ("slots", "torchrl"), "ppo.collector", self.collector, "slots or torchrl")
         require(self.logger in LOGGERS, "ppo.logger", self.logger, " or ".join(LOGGERS))
         require(
             0 <= self.critic_warmup_iterations <= max(self.iterations - 1, 0),
@@ -131,6 +115,7 @@ class PPOConfig:
         )
 
 
+# -- 2. rollout -------------------------------------------------------------------------------------------------
 def env_action(action: np.ndarray) -> np.ndarray:
     """The [S, 2] (a, delta) the slot protocol takes: a lateral-only actor's [S, 1] delta gets a = 0 in front
     (the env's takeover ignores it and drives a from SUMO's CACC, ``merge.lateral_only``)."""
@@ -203,10 +188,110 @@ def level_start_columns(first_vehicles: list[tuple[bool, str]]) -> dict[str, flo
     return {"level_start_share": float(share), "level_start_collision_rate": float(collisions)}
 
 
-class PPOTrainer:
-    """Actor, critic, GAE, ClipPPOLoss and Adam for one training run on ``env``."""
+def rollout_columns(rollout: Rollout) -> dict[str, float]:
+    """The rollout's progress columns: episodes finished, their mean (unscaled) return, outcome rates, the level
+    start's columns and the env's speed."""
+    outcomes = rollout.outcomes
+    count = max(len(outcomes), 1)
+    return {
+        "episodes": float(len(outcomes)),
+        "mean_episode_reward": float(np.mean(rollout.episode_returns)) if rollout.episode_returns else np.nan,
+        "success_rate": outcomes.count("success") / count,
+        "collision_rate": outcomes.count("collision") / count,
+        "road_edge_rate": outcomes.count("road_edge") / count,
+        "timeout_rate": outcomes.count("timeout") / count,
+        **level_start_columns(rollout.first_vehicles),
+        "env_steps_per_s": rollout.env_steps / max(rollout.wall_s, 1e-9),
+    }
 
-    def __init__(self, env: MergeEnv, cfg: PPOConfig, metadata: dict[str, float] | None = None) -> None:
+
+# -- 3. advantage ------------------------------------------------------------------------------------------------
+def advantages(rollout: Rollout, gae: GAE, reward_scale: float) -> TensorDict:
+    """The rollout's valid transitions as one flat batch, rewards scaled for learning, with GAE's advantages and
+    value targets computed per agent (a slot's vehicles are separate trajectories)."""
+    arrays = dict(rollout.arrays, reward=rollout.arrays["reward"] * reward_scale)
+    return compute_advantages(flatten_valid(arrays, rollout.valid), gae)
+
+
+# -- 4. loss -----------------------------------------------------------------------------------------------------
+def make_loss(actor: torch.nn.Module, critic: torch.nn.Module, cfg: PPOConfig) -> ClipPPOLoss:
+    """ClipPPOLoss (the squared-error value loss is the paper's Loss_V) on the keys :func:`advantages` fills."""
+    loss = ClipPPOLoss(
+        actor,
+        critic,
+        clip_epsilon=cfg.clip_epsilon,
+        entropy_bonus=cfg.entropy_coeff > 0,
+        entropy_coeff=cfg.entropy_coeff,
+        critic_coeff=cfg.critic_coeff,
+        loss_critic_type="l2",
+        normalize_advantage=cfg.normalize_advantage,
+    )
+    loss.set_keys(
+        advantage="advantage",
+        value_target="value_target",
+        value="state_value",
+        sample_log_prob=LOG_PROB_KEY,
+        action="action",
+        reward="reward",
+        done="done",
+        terminated="terminated",
+    )
+    return loss
+
+
+# -- 5. update ---------------------------------------------------------------------------------------------------
+def update(
+    loss: ClipPPOLoss,
+    optim: torch.optim.Optimizer,
+    critic: torch.nn.Module,
+    flat: TensorDict,
+    cfg: PPOConfig,
+    critic_only: bool,
+) -> dict[str, float]:
+    """Epochs of minibatch ClipPPOLoss steps on a flat batch that already carries advantages; the diagnostics a
+    PPO user needs beside the losses (approx KL, clip fraction, explained variance). ``critic_only``: the actor's
+    loss and entropy bonus are left out (``PPOConfig.critic_warmup_iterations``)."""
+    n = flat.batch_size[0]
+    buffer = ReplayBuffer(
+        storage=LazyTensorStorage(n),
+        sampler=SamplerWithoutReplacement(),
+        batch_size=min(cfg.minibatch_size, n),
+    )
+    buffer.extend(flat.exclude("slot", "step"))
+    stats: dict[str, list[float]] = {}
+    for _ in range(cfg.epochs):
+        for _ in range(max(n // cfg.minibatch_size, 1)):
+            batch = buffer.sample()
+            out = loss(batch)
+            total = out["loss_critic"] if critic_only else out["loss_objective"] + out["loss_critic"]
+            if "loss_entropy" in out.keys(include_nested=False) and not critic_only:
+                total = total + out["loss_entropy"]
+            optim.zero_grad()
+            total.backward()
+            torch.nn.utils.clip_grad_norm_(loss.parameters(), cfg.max_grad_norm)
+            optim.step()
+            for key in ("loss_objective", "loss_critic", "entropy", "kl_approx", "clip_fraction"):
+                if key in out.keys(include_nested=False):
+                    stats.setdefault(key, []).append(float(out[key].detach()))
+    with torch.no_grad():
+        target = flat["value_target"].squeeze(-1)
+        value = critic(flat.select(OBS_KEY).clone())["state_value"].squeeze(-1)
+        ev = 1.0 - torch.var(target - value) / (torch.var(target) + 1e-8)
+    return {
+        "policy_loss": float(np.mean(stats.get("loss_objective", [np.nan]))),
+        "value_loss": float(np.mean(stats.get("loss_critic", [np.nan]))),
+        "entropy": float(np.mean(stats.get("entropy", [np.nan]))),
+        "approx_kl": float(np.mean(stats.get("kl_approx", [np.nan]))),
+        "clip_fraction": float(np.mean(stats.get("clip_fraction", [np.nan]))),
+        "explained_variance": float(ev),
+    }
+
+
+# -- 6. the loop -------------------------------------------------------------------------------------------------
+class PPOTrainer:
+    """Actor, critic, GAE, ClipPPOLoss and Adam for one training run on ``env``, and where the run stands."""
+
+    def __init__(self, env: SlotEnv, cfg: PPOConfig, metadata: dict[str, float] | None = None) -> None:
         """``metadata``: numbers saved with every checkpoint (e.g. the observation's gap scale, which the
         exported actor must carry)."""
         self.cfg = cfg
@@ -217,26 +302,7 @@ class PPOTrainer:
             load_actor_npz(self.actor, cfg.init_policy, "ppo.init_policy")
         self.critic = build_critic(cfg.network)
         self.gae = make_gae(self.critic, cfg.gamma, cfg.gae_lambda)
-        self.loss = ClipPPOLoss(
-            self.actor,
-            self.critic,
-            clip_epsilon=cfg.clip_epsilon,
-            entropy_bonus=cfg.entropy_coeff > 0,
-            entropy_coeff=cfg.entropy_coeff,
-            critic_coeff=cfg.critic_coeff,
-            loss_critic_type="l2",
-            normalize_advantage=cfg.normalize_advantage,
-        )
-        self.loss.set_keys(
-            advantage="advantage",
-            value_target="value_target",
-            value="state_value",
-            sample_log_prob=LOG_PROB_KEY,
-            action="action",
-            reward="reward",
-            done="done",
-            terminated="terminated",
-        )
+        self.loss = make_loss(self.actor, self.critic, cfg)
         self.optim = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
         self.iteration = 0
         self.env_steps = 0
@@ -251,75 +317,23 @@ class PPOTrainer:
             return cfg.lr
         return cfg.lr * max(1.0 - self.iteration / cfg.iterations, 0.0)
 
-    # -- one iteration -----------------------------------------------------------------------------------
-    def update(self, flat: TensorDict) -> dict[str, float]:
-        """Epochs of minibatch ClipPPOLoss steps on a flat batch that already carries advantages."""
-        cfg = self.cfg
-        n = flat.batch_size[0]
-        buffer = ReplayBuffer(
-            storage=LazyTensorStorage(n),
-            sampler=SamplerWithoutReplacement(),
-            batch_size=min(cfg.minibatch_size, n),
-        )
-        buffer.extend(flat.exclude("slot", "step"))
-        critic_only = self.iteration < cfg.critic_warmup_iterations
-        stats: dict[str, list[float]] = {}
-        for _ in range(cfg.epochs):
-            for _ in range(max(n // cfg.minibatch_size, 1)):
-                batch = buffer.sample()
-                out = self.loss(batch)
-                total = out["loss_critic"] if critic_only else out["loss_objective"] + out["loss_critic"]
-                if "loss_entropy" in out.keys(include_nested=False) and not critic_only:
-                    total = total + out["loss_entropy"]
-                self.optim.zero_grad()
-                total.backward()
-                torch.nn.utils.clip_grad_norm_(self.loss.parameters(), cfg.max_grad_norm)
-                self.optim.step()
-                for key in ("loss_objective", "loss_critic", "entropy", "kl_approx", "clip_fraction"):
-                    if key in out.keys(include_nested=False):
-                        stats.setdefault(key, []).append(float(out[key].detach()))
-        with torch.no_grad():
-            target = flat["value_target"].squeeze(-1)
-            value = self.critic(flat.select(OBS_KEY).clone())["state_value"].squeeze(-1)
-            ev = 1.0 - torch.var(target - value) / (torch.var(target) + 1e-8)
-        return {
-            "policy_loss": float(np.mean(stats.get("loss_objective", [np.nan]))),
-            "value_loss": float(np.mean(stats.get("loss_critic", [np.nan]))),
-            "entropy": float(np.mean(stats.get("entropy", [np.nan]))),
-            "approx_kl": float(np.mean(stats.get("kl_approx", [np.nan]))),
-            "clip_fraction": float(np.mean(stats.get("clip_fraction", [np.nan]))),
-            "explained_variance": float(ev),
-        }
-
     def iterate(self) -> dict[str, float]:
-        """Collect, compute per-agent GAE on the valid entries, update; the iteration's metrics."""
+        """Collect, compute per-agent GAE on the valid entries, update; the iteration's progress row."""
         start = time.perf_counter()
         for group in self.optim.param_groups:
             group["lr"] = self.learning_rate()
-        if self.cfg.collector == "torchrl":
-            rollout = collect_with_collector(self.actor, self.cursor, self.cfg.frames_per_batch, self.cfg.network)
-        else:
-            rollout = collect(self.actor, self.cursor, self.cfg.frames_per_batch)
-        arrays = dict(rollout.arrays, reward=rollout.arrays["reward"] * self.cfg.reward_scale)
-        flat = compute_advantages(flatten_valid(arrays, rollout.valid), self.gae)
-        metrics = self.update(flat)
+        rollout = collect(self.actor, self.cursor, self.cfg.frames_per_batch)
+        flat = advantages(rollout, self.gae, self.cfg.reward_scale)
+        critic_only = self.iteration < self.cfg.critic_warmup_iterations
+        metrics = update(self.loss, self.optim, self.critic, flat, self.cfg, critic_only)
         self.iteration += 1
         n = int(flat.batch_size[0])
         self.env_steps += n
-        outcomes = rollout.outcomes
-        count = max(len(outcomes), 1)
         row = {
             "iteration": float(self.iteration),
             "env_steps": float(self.env_steps),
             "transitions": float(n),
-            "episodes": float(len(outcomes)),
-            "mean_episode_reward": float(np.mean(rollout.episode_returns)) if rollout.episode_returns else np.nan,
-            "success_rate": outcomes.count("success") / count,
-            "collision_rate": outcomes.count("collision") / count,
-            "road_edge_rate": outcomes.count("road_edge") / count,
-            "timeout_rate": outcomes.count("timeout") / count,
-            **level_start_columns(rollout.first_vehicles),
-            "env_steps_per_s": rollout.env_steps / max(rollout.wall_s, 1e-9),
+            **rollout_columns(rollout),
             "lr": self.optim.param_groups[0]["lr"],
             **metrics,
             "wall_s": time.perf_counter() - start,
@@ -328,132 +342,9 @@ class PPOTrainer:
         self.progress.append(row)
         return row
 
-    # -- checkpoints ---------------------------------------------------------------------------------------
-    def state_dict(self) -> dict[str, object]:
-        return {
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "optimizer": self.optim.state_dict(),
-            "iteration": self.iteration,
-            "env_steps": self.env_steps,
-            "episode": self.cursor.episode,
-            "torch_rng": torch.get_rng_state(),
-            "progress": [dict(row) for row in self.progress],
-            **self.metadata,
-        }
-
-    def save(self, path: str | Path) -> None:
-        """Write the checkpoint atomically: a kill at any instant leaves the previous checkpoint or this one,
-        never a truncated file (``torch.save`` to a path writes in place)."""
-        buffer = io.BytesIO()
-        torch.save(self.state_dict(), buffer)
-        write_bytes_atomic(Path(path), buffer.getvalue())
-
-    def load(self, path: str | Path, field: str = "checkpoint") -> bool:
-        """Resume: weights, optimiser, counters, progress rows and torch's generator (episodes restart at the
-        saved counter). A missing, truncated or foreign file is a :class:`ConfigError` naming ``field``."""
-        return self.load_state(load_checkpoint(path, field), path, field)
-
-    def load_state(self, state: dict[str, object], path: str | Path, field: str = "checkpoint") -> bool:
-        """Resume from a loaded checkpoint; one that does not fit this config is a :class:`ConfigError`.
-
-        Returns whether the checkpoint carried its progress rows (one written before they were saved in it
-        does not: :func:`train` then reads them from progress.csv)."""
-        missing = [key for key in CHECKPOINT_KEYS if key not in state]
-        if missing:
-            allowed = f"a checkpoint.pt written by rampmerge train (it has no {', '.join(missing)})"
-            raise ConfigError(field, str(path), allowed)
-        try:
-            self.actor.load_state_dict(state["actor"])
-            self.critic.load_state_dict(state["critic"])
-            self.optim.load_state_dict(state["optimizer"])
-            iteration = int(state["iteration"])
-            env_steps = int(state["env_steps"])
-            episode = int(state["episode"])
-            torch.set_rng_state(state["torch_rng"])
-        except (RuntimeError, KeyError, TypeError, ValueError) as exc:
-            reason = " ".join(str(exc).split())[:160]
-            raise ConfigError(field, str(path), f"a checkpoint of this config's networks ({reason})") from None
-        rows = state.get("progress")
-        if rows is not None and not (
-            isinstance(rows, list) and len(rows) <= iteration and all(isinstance(r, dict) for r in rows)
-        ):
-            allowed = f"a checkpoint whose progress holds a row per iteration ({iteration})"
-            raise ConfigError(field, str(path), allowed)
-        self.iteration = iteration
-        self.env_steps = env_steps
-        self.progress = [] if rows is None else [dict(r) for r in rows]
-        self.cursor.episode = episode
-        self.cursor.next_episode()
-        return rows is not None
-
-
-def progress_csv_text(rows: list[dict[str, float]]) -> str:
-    """progress.csv of ``rows``: a header of the first row's keys, then one line per row (the csv module's
-    ``\\r\\n`` line ends, as the file has always had)."""
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
-    writer.writeheader()
-    writer.writerows(rows)
-    return buffer.getvalue()
-
-
-def read_progress_rows(path: Path, up_to_iteration: int, field: str) -> list[dict[str, float]]:
-    """The rows of a progress.csv up to ``up_to_iteration``, for a checkpoint written before checkpoints carried
-    their rows (the file was appended before the checkpoint was saved, so a kill in between left an extra row)."""
-    if not path.is_file():
-        return []
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = [{key: float(value) for key, value in row.items()} for row in csv.DictReader(fh)]
-        kept = [row for row in rows if row["iteration"] <= up_to_iteration]
-    except (OSError, UnicodeDecodeError, csv.Error, KeyError, TypeError, ValueError):
-        raise ConfigError(field, str(path), "a progress.csv written by rampmerge train") from None
-    return kept
-
-
-def remove_stale_temporaries(folder: Path, names: tuple[str, ...]) -> None:
-    """Remove what a killed atomic write of ``names`` left in ``folder`` (rampmerge.atomic's ``.NAME.*.tmp``)."""
-    for name in names:
-        for stale in folder.glob(f".{name}.*.tmp"):
-            stale.unlink(missing_ok=True)
-
-
-def tensorboard_available() -> bool:
-    """Whether the optional ``tensorboard`` package (TorchRL's TensorboardLogger writes through it) is installed."""
-    return importlib.util.find_spec("tensorboard") is not None
-
-
-def check_logger(kind: str, field: str = "ppo.logger") -> None:
-    """``"tensorboard"`` without the package installed is a :class:`ConfigError` naming ``field`` (callers check
-    before they write anything)."""
-    if kind != "csv" and not tensorboard_available():
-        raise ConfigError(field, kind, "csv (tensorboard is not installed: pip install 'rampmerge[rl]')")
-
-
-def make_logger(kind: str, out_dir: Path, field: str = "ppo.logger") -> Logger | None:
-    """TorchRL's logger of ``kind`` writing into ``out_dir`` (None for ``"csv"``: progress.csv is written anyway);
-    :func:`check_logger` first."""
-    check_logger(kind, field)
-    if kind == "csv":
-        return None
-    from torchrl.record.loggers import TensorboardLogger
-
-    return TensorboardLogger(exp_name=TENSORBOARD_DIR, log_dir=str(out_dir))
-
-
-def log_row(logger: Logger | None, row: dict[str, float]) -> None:
-    """Every column of the progress row as a scalar at step = iteration (flushed: a kill keeps it)."""
-    if logger is None:
-        return
-    step = int(row["iteration"])
-    for name, value in row.items():
-        logger.log_scalar(name, float(value), step=step)
-    logger.experiment.flush()
-
 
 def train(
-    env_factory: Callable[[], MergeEnv],
+    env_factory: Callable[[], SlotEnv],
     cfg: PPOConfig,
     out_dir: str | Path,
     resume: bool = True,
@@ -472,7 +363,7 @@ def train(
     (if any) has been accepted, before the first iteration. An unusable checkpoint is a :class:`ConfigError`
     naming ``checkpoint_field``, raised before anything is written; so is ``cfg.logger = "tensorboard"``
     without the package (naming ``logger_field``). With it, each iteration's row also goes to TensorBoard
-    (:func:`log_row`), after progress.csv.
+    (:func:`~rampmerge.rl.ppo_io.log_row`), after progress.csv.
 
     Kill safety: the checkpoint is the commit point and carries every progress row. Each iteration writes it
     atomically, then progress.csv atomically from its rows, then calls ``on_save``. A kill at any instant
@@ -485,24 +376,24 @@ def train(
     progress = out / PROGRESS_NAME
     # the file is read before the environment starts, so a bad one is refused at once
     state = load_checkpoint(ckpt, checkpoint_field) if resume and ckpt.is_file() else None
-    check_logger(cfg.logger, logger_field)  # before the env starts
+    ppo_io.check_logger(cfg.logger, logger_field)  # before the env starts
     trainer = PPOTrainer(env_factory(), cfg, metadata)
     if state is not None:
-        if not trainer.load_state(state, ckpt, checkpoint_field):  # from before checkpoints carried their rows
-            trainer.progress = read_progress_rows(progress, trainer.iteration, checkpoint_field)
+        if not ppo_io.restore_checkpoint(trainer, state, ckpt, checkpoint_field):  # a checkpoint without rows
+            trainer.progress = ppo_io.read_progress_rows(progress, trainer.iteration, checkpoint_field)
         log.info("resumed from %s at iteration %d", ckpt, trainer.iteration)
-    remove_stale_temporaries(out, (CHECKPOINT_NAME, PROGRESS_NAME))
+    ppo_io.remove_stale_temporaries(out, (CHECKPOINT_NAME, PROGRESS_NAME))
     if on_start is not None:
         on_start()
     if trainer.progress:  # the rows of the accepted checkpoint, whatever a kill left in the file
-        write_text_atomic(progress, progress_csv_text(trainer.progress))
-    logger = make_logger(cfg.logger, out, logger_field) if trainer.iteration < cfg.iterations else None
+        write_text_atomic(progress, ppo_io.progress_csv_text(trainer.progress))
+    logger = ppo_io.make_logger(cfg.logger, out, logger_field) if trainer.iteration < cfg.iterations else None
     try:
         while trainer.iteration < cfg.iterations:
             row = trainer.iterate()
-            trainer.save(ckpt)
-            write_text_atomic(progress, progress_csv_text(trainer.progress))
-            log_row(logger, row)
+            ppo_io.save_checkpoint(trainer, ckpt)
+            write_text_atomic(progress, ppo_io.progress_csv_text(trainer.progress))
+            ppo_io.log_row(logger, row)
             if on_save is not None:
                 on_save(trainer)
             if on_iteration is not None:

@@ -12,7 +12,7 @@ Build one from a scenario, as any other TorchRL env::
 
 Arguments: ``scenario`` (an :class:`~rampmerge.config.ExperimentConfig` or its TOML mapping: geometry,
 densities, belief provider, V2X and interferers included), ``env_config`` (a
-:class:`~rampmerge.rl.sumo_env.SumoEnvConfig` or its mapping: slots, vehicle timeout, observation gap scale,
+:class:`~rampmerge.envs.sumo_env.SumoEnvConfig` or its mapping: slots, vehicle timeout, observation gap scale,
 reward), ``action_mode`` and ``seed``. The batch is the agent slots, ``[n_slots]``; every entry below has that
 leading dimension.
 
@@ -20,25 +20,25 @@ leading dimension.
   (:class:`~rampmerge.rl.models.NetworkConfig`).
 * ``action_mode = "lateral_only"``: ``action`` is ``[n_slots, 1]``, delta (rad) only; the longitudinal command
   is SUMO's CACC answer for the vehicle (the scenario's ``merge.lateral_only`` is set, and
-  :meth:`~rampmerge.control.takeover.MergeTakeover.command` replaces the action's a by it). A scenario that
+  :meth:`~rampmerge.control.takeover.MergeControl.command` replaces the action's a by it). A scenario that
   already says ``merge.lateral_only = true`` needs this mode.
 * ``observation`` (float32, the actor's input) and ``observation_f64`` (the env's own float64 numbers) ``[S, 9]``,
   ``valid`` (bool ``[S]``: the slot holds a controlled vehicle; other rows are padding), ``reward`` (float64
   ``[S, 1]``), ``done`` / ``terminated`` / ``truncated`` (``[S, 1]``, set only where a valid slot's vehicle
-  finished), next-only ``outcome`` (index into :data:`~rampmerge.rl.protocol.OUTCOMES`, -1 for none),
+  finished), next-only ``outcome`` (index into :data:`~rampmerge.envs.protocol.OUTCOMES`, -1 for none),
   ``vehicle_return`` (the finished vehicle's unscaled return) and ``start_level`` (the episode's first ramp
   vehicle finished here: 1 if it started level with a main-road vehicle, 0 if not; -1 elsewhere: the
-  ``start_first`` / ``start_level`` flags of :mod:`rampmerge.rl.sumo_env`, which the trainer's
+  ``start_first`` / ``start_level`` flags of :mod:`rampmerge.envs.sumo_env`, which the trainer's
   ``level_start_share`` / ``level_start_collision_rate`` columns count).
 
 Seeds: episode k of seed s resets the SUMO env with :func:`rampmerge.seeding.cursor_episode_seed` ``(s, k)``,
 PPO's own episode stream; :meth:`~torchrl.envs.EnvBase.set_seed` restarts that stream at episode 0 of the new
 seed (the env owns its stream; nothing global is reseeded). Same seed, same actions -> same rollout.
 
-The trainer uses the same class over its own :class:`~rampmerge.rl.cursor.EnvCursor` (``cursor=``: the env
-worker processes and their autoreset, whose seeds are :func:`rampmerge.seeding.worker_episode_seed`), which is
-how ``rampmerge train`` with ``ppo.collector = "torchrl"`` produces, through a TorchRL ``Collector``, the slot
-loop's rollouts bit for bit (:mod:`rampmerge.rl.collector`).
+The class also runs over a given :class:`~rampmerge.envs.cursor.EnvCursor` (``cursor=``: e.g. the trainer's env
+worker processes and their autoreset, whose seeds are :func:`rampmerge.seeding.worker_episode_seed`); a TorchRL
+``Collector`` over it then yields the slot loop's (:func:`rampmerge.rl.ppo.collect`) rollouts bit for bit
+(tests/rl/test_torchrl_env_rollout.py).
 
 Why the design is as it is:
 
@@ -79,11 +79,11 @@ from torchrl.envs import EnvBase
 
 from rampmerge.config import ExperimentConfig, experiment_config_of
 from rampmerge.config_io import from_mapping, require
+from rampmerge.envs.cursor import EnvCursor
+from rampmerge.envs.protocol import OUTCOMES
+from rampmerge.envs.sumo_env import START_FIRST, START_LEVEL, SumoEnvConfig, SumoMergeEnv
 from rampmerge.errors import ConfigError
-from rampmerge.rl.cursor import EnvCursor
 from rampmerge.rl.models import ACTION_KEY, OBS_KEY, NetworkConfig
-from rampmerge.rl.protocol import OUTCOMES
-from rampmerge.rl.sumo_env import START_FIRST, START_LEVEL, SumoEnvConfig, SumoMergeEnv
 
 #: The env's float64 observation (``observation`` is its float32 cast, the actor's input).
 OBS_F64_KEY = "observation_f64"

@@ -4,7 +4,7 @@ The file has four parts, each validated like the rest of the config (unknown key
 
     workers = 2          # env worker processes (one libsumo each); 1 runs the env in-process
     [ppo]                # rampmerge.rl.ppo.PPOConfig (iterations, frames_per_batch, lr, seed, network...)
-    [env]                # rampmerge.rl.sumo_env.SumoEnvConfig (n_slots, vehicle_timeout_s, [env.reward])
+    [env]                # rampmerge.envs.sumo_env.SumoEnvConfig (n_slots, vehicle_timeout_s, [env.reward])
     [scenario]           # rampmerge.config.ExperimentConfig: the traffic scenario (default: the paper's)
 
 Outputs in ``--out``: ``progress.csv`` (one row per iteration; with ``ppo.logger = "tensorboard"`` or
@@ -33,10 +33,10 @@ pin_cpu_kernels()
 from rampmerge.atomic import write_text_atomic  # noqa: E402
 from rampmerge.config import ExperimentConfig  # noqa: E402
 from rampmerge.config_io import require, to_mapping  # noqa: E402
-from rampmerge.rl.parallel_env import ParallelMergeEnv, _AutoReset  # noqa: E402
+from rampmerge.envs.sumo_env import SumoEnvConfig, SumoMergeEnv  # noqa: E402
+from rampmerge.envs.workers import ParallelMergeEnv, _AutoReset  # noqa: E402
 from rampmerge.rl.ppo import PPOConfig  # noqa: E402
-from rampmerge.rl.ray_cluster import check_backend  # noqa: E402
-from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv  # noqa: E402
+from rampmerge.sweep.ray_cluster import check_backend  # noqa: E402
 
 POLICY_NAME = "policy.npz"
 CONFIG_NAME = "train_config.toml"
@@ -66,7 +66,7 @@ def env_factory(cfg: TrainConfig, backend: str = "local", address: str | None = 
     """A callable building the trainer's env: a ParallelMergeEnv, the autoresetting env in-process (one local
     worker), or ``workers`` Ray actors (``backend = "ray"``, on the cluster at ``address``)."""
     if backend == "ray":
-        from rampmerge.rl.ray_workers import RayMergeEnv
+        from rampmerge.envs.ray_workers import RayMergeEnv
 
         return lambda: RayMergeEnv(cfg.scenario, cfg.env, cfg.workers, address)
     factory = functools.partial(make_env, cfg.scenario, cfg.env)
@@ -95,7 +95,7 @@ def train_from_config(
     import tomli_w
 
     check_backend(backend, address)
-    from rampmerge.rl import ppo
+    from rampmerge.rl import ppo, ppo_io
     from rampmerge.rl.cpu_kernels import warn_if_unpinned
     from rampmerge.rl.export import check_init_policy, export_actor_npz, policy_metadata
     from rampmerge.rl.policy_shape import network_for, observation_spec
@@ -113,7 +113,7 @@ def train_from_config(
     policy = out_dir / POLICY_NAME
 
     def start() -> None:  # once the checkpoint (if any) is accepted
-        ppo.remove_stale_temporaries(out_dir, (POLICY_NAME, CONFIG_NAME))
+        ppo_io.remove_stale_temporaries(out_dir, (POLICY_NAME, CONFIG_NAME))
         write_text_atomic(out_dir / CONFIG_NAME, tomli_w.dumps(_plain(to_mapping(cfg))))
 
     made: list = []

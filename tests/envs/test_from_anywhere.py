@@ -1,4 +1,4 @@
-"""The envs, the evaluation and training's workers from anywhere a user calls them (issue 27): a script without an
+"""The envs, the evaluation and training's workers from anywhere a user calls them: a script without an
 ``if __name__ == "__main__":`` guard, a script on stdin, ``python -c``, a Jupyter kernel.
 
 Every worker starts from :data:`rampmerge.procs.context`, whose child never re-runs the caller's main script; with
@@ -147,8 +147,8 @@ def test_training_env_workers_in_a_script_without_main_guard(tmp_path: Path) -> 
         import numpy as np
 
         from rampmerge.config import experiment_config_of
-        from rampmerge.rl.parallel_env import ParallelMergeEnv
-        from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
+        from rampmerge.envs.workers import ParallelMergeEnv
+        from rampmerge.envs.sumo_env import SumoEnvConfig, SumoMergeEnv
 
         # training's factory is rampmerge.rl.train_sumo.make_env, the same SumoMergeEnv; its module loads torch,
         # which costs each worker seconds
@@ -171,8 +171,8 @@ def test_a_factory_defined_in_the_main_script_still_reaches_the_workers(tmp_path
         """
         import numpy as np
 
-        from rampmerge.rl.kinematic_env import KinematicMergeEnv
-        from rampmerge.rl.parallel_env import ParallelMergeEnv
+        from rampmerge.envs.kinematic_env import KinematicMergeEnv
+        from rampmerge.envs.workers import ParallelMergeEnv
 
 
         def factory():

@@ -178,8 +178,8 @@ def test_the_actor_shape_follows_the_env_and_a_contradiction_is_refused():
     import dataclasses
 
     from rampmerge.config import ExperimentConfig
+    from rampmerge.envs.sumo_env import SumoEnvConfig
     from rampmerge.rl.policy_shape import network_for
-    from rampmerge.rl.sumo_env import SumoEnvConfig
 
     scenario = ExperimentConfig()
     lateral = dataclasses.replace(scenario, merge=dataclasses.replace(scenario.merge, lateral_only=True))

@@ -1,5 +1,5 @@
 """The SUMO env's comfort inputs by hand: lateral jerk and steering rate from the last two steps, the yaw rate from
-the heading before and after the step just driven (issue 11's yaw-rate term)."""
+the heading before and after the step just driven (the yaw-rate term)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from rampmerge.rl.sumo_env import _comfort_rates
+from rampmerge.envs.sumo_env import _comfort_rates
 
 
 def _vehicle(steers, lateral_accels, heading_rad, prev_heading_rad):

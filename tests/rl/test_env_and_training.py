@@ -7,10 +7,13 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 import torch
 
-from rampmerge.rl import ppo
-from rampmerge.rl.kinematic_env import KinematicMergeConfig, KinematicMergeEnv
+from rampmerge.config_io import from_mapping
+from rampmerge.envs.kinematic_env import KinematicMergeConfig, KinematicMergeEnv
+from rampmerge.errors import ConfigError
+from rampmerge.rl import ppo, ppo_io
 
 
 def test_env_protocol_slot_reuse_and_outcomes():
@@ -58,19 +61,19 @@ def test_training_smoke_value_loss_drops_and_reward_improves(tmp_path):
         assert all(math.isfinite(r[key]) for r in rows), key
     assert rows[-1]["value_loss"] < 0.5 * rows[0]["value_loss"]
     assert max(r["mean_episode_reward"] for r in rows[2:]) > rows[0]["mean_episode_reward"]
-    with (tmp_path / ppo.PROGRESS_NAME).open() as fh:
+    with (tmp_path / ppo_io.PROGRESS_NAME).open() as fh:
         assert len(list(csv.DictReader(fh))) == 6
 
 
 def test_checkpoint_weights_only_and_resume(tmp_path):
     torch.set_num_threads(1)
     first = ppo.train(env_factory, smoke_cfg(1), tmp_path)
-    state = torch.load(tmp_path / ppo.CHECKPOINT_NAME, weights_only=True)
+    state = torch.load(tmp_path / ppo_io.CHECKPOINT_NAME, weights_only=True)
     assert state["iteration"] == 1
     resumed = ppo.train(env_factory, smoke_cfg(2), tmp_path)
     assert resumed.iteration == 2
     assert resumed.env_steps > first.env_steps
-    with (tmp_path / ppo.PROGRESS_NAME).open() as fh:
+    with (tmp_path / ppo_io.PROGRESS_NAME).open() as fh:
         assert [r["iteration"] for r in csv.DictReader(fh)] == ["1.0", "2.0"]
 
 
@@ -80,12 +83,12 @@ def test_linear_learning_rate_schedule_and_checkpoint_metadata(tmp_path):
     rows: list[dict[str, float]] = []
     ppo.train(env_factory, cfg, tmp_path, on_iteration=rows.append, metadata={"observation_gap_scale_m": 20.0})
     assert [r["lr"] for r in rows] == [1e-3, 0.5e-3]  # lr x (1 - i / iterations) for i = 0, 1
-    state = torch.load(tmp_path / ppo.CHECKPOINT_NAME, weights_only=True)
+    state = torch.load(tmp_path / ppo_io.CHECKPOINT_NAME, weights_only=True)
     assert state["observation_gap_scale_m"] == 20.0
     from rampmerge.control.policy_numpy import NumpyPolicy
     from rampmerge.rl.export import export_checkpoint_npz
 
-    policy = NumpyPolicy.load(export_checkpoint_npz(tmp_path / ppo.CHECKPOINT_NAME, tmp_path / "p.npz"))
+    policy = NumpyPolicy.load(export_checkpoint_npz(tmp_path / ppo_io.CHECKPOINT_NAME, tmp_path / "p.npz"))
     assert policy.observation_gap_scale_m == 20.0
 
 
@@ -96,7 +99,7 @@ def test_evaluate_accepts_a_checkpoint_and_matches_its_export(tmp_path):
 
     torch.set_num_threads(1)
     ppo.train(env_factory, smoke_cfg(1), tmp_path / "run")
-    ckpt = tmp_path / "run" / ppo.CHECKPOINT_NAME
+    ckpt = tmp_path / "run" / ppo_io.CHECKPOINT_NAME
     npz = export_checkpoint_npz(ckpt, tmp_path / "p.npz")
     common = ["--seeds", "1", "--config", str(tmp_path / "c.toml")]
     (tmp_path / "c.toml").write_text("[sim]\nduration_s = 12.0\n")
@@ -112,20 +115,14 @@ def test_same_seed_same_training(tmp_path):
     runs = [ppo.train(env_factory, smoke_cfg(2), tmp_path / name) for name in ("a", "b")]
     for key, value in runs[0].actor.state_dict().items():
         assert torch.equal(value, runs[1].actor.state_dict()[key]), key
-    logs = [list(csv.DictReader((tmp_path / n / ppo.PROGRESS_NAME).open())) for n in ("a", "b")]
+    logs = [list(csv.DictReader((tmp_path / n / ppo_io.PROGRESS_NAME).open())) for n in ("a", "b")]
     for row_a, row_b in zip(*logs, strict=True):
         for key in row_a:
             if key not in ("wall_s", "env_steps_per_s"):
                 assert row_a[key] == row_b[key], key
 
 
-def test_torchrl_collector_trains_exactly_like_the_slot_loop(tmp_path):
-    """ppo.collector = "torchrl" (a TorchRL Collector) gives the same rollouts, hence the same weights."""
-    torch.set_num_threads(1)
-    runs = [
-        ppo.train(env_factory, dataclasses.replace(smoke_cfg(2), collector=c), tmp_path / c)
-        for c in ("slots", "torchrl")
-    ]
-    for key, value in runs[0].actor.state_dict().items():
-        assert torch.equal(value, runs[1].actor.state_dict()[key]), key
-    assert runs[0].cursor.episode == runs[1].cursor.episode and runs[0].env_steps == runs[1].env_steps
+def test_one_rollout_path_so_ppo_collector_is_an_unknown_key():
+    """The slot loop is PPO's one rollout path: a config that still chooses one gets the unknown-key error."""
+    with pytest.raises(ConfigError, match=r"ppo\.collector"):
+        from_mapping(ppo.PPOConfig, {"collector": "torchrl"}, "ppo")

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rampmerge.config import TrafficConfig, VehicleConfig
+from rampmerge.envs.level_start import level_at_takeover, level_start_specs
+from rampmerge.envs.sumo_env import START_FIRST, START_LEVEL, SumoEnvConfig, SumoMergeEnv
 from rampmerge.errors import ConfigError
-from rampmerge.rl.level_start import level_at_takeover, level_start_specs
-from rampmerge.rl.sumo_env import START_FIRST, START_LEVEL, SumoEnvConfig, SumoMergeEnv
 from rampmerge.traffic import VehicleSpec
+from rampmerge.traffic_config import TrafficConfig, VehicleConfig
 
 LANES = {"main": 190.0, "ramp": 180.0}
 

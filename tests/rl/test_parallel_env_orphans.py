@@ -12,8 +12,8 @@ from pathlib import Path
 
 PARENT = """
 import sys, time
-from rampmerge.rl.kinematic_env import KinematicMergeEnv
-from rampmerge.rl.parallel_env import ParallelMergeEnv
+from rampmerge.envs.kinematic_env import KinematicMergeEnv
+from rampmerge.envs.workers import ParallelMergeEnv
 
 env = ParallelMergeEnv(KinematicMergeEnv, 2)
 print(" ".join(str(p.pid) for p in env._procs), flush=True)

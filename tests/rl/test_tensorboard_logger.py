@@ -9,7 +9,7 @@ import pytest
 
 from rampmerge.cli import main
 from rampmerge.errors import ConfigError
-from rampmerge.rl import ppo
+from rampmerge.rl import ppo, ppo_io
 
 pytest.importorskip("libsumo")
 
@@ -40,16 +40,16 @@ def test_tensorboard_logger_writes_every_progress_column(tmp_path, monkeypatch):
     common = ["train", "--config", "tiny.toml", "--threads", "1"]
     assert main([*common, "--logger", "tensorboard", "--out", "tb"]) == 0
     assert main([*common, "--out", "plain"]) == 0
-    assert not (tmp_path / "plain" / ppo.TENSORBOARD_DIR).exists()  # csv, the default, writes no event file
+    assert not (tmp_path / "plain" / ppo_io.TENSORBOARD_DIR).exists()  # csv, the default, writes no event file
 
-    [row] = rows_of(tmp_path / "tb" / ppo.PROGRESS_NAME)
-    [plain] = rows_of(tmp_path / "plain" / ppo.PROGRESS_NAME)
+    [row] = rows_of(tmp_path / "tb" / ppo_io.PROGRESS_NAME)
+    [plain] = rows_of(tmp_path / "plain" / ppo_io.PROGRESS_NAME)
     assert list(row) == list(plain)  # progress.csv as without TensorBoard: same columns, same numbers
     assert {k: v for k, v in row.items() if k not in WALL_COLUMNS} == {
         k: v for k, v in plain.items() if k not in WALL_COLUMNS
     }
 
-    events = list((tmp_path / "tb" / ppo.TENSORBOARD_DIR).rglob("events.out.tfevents.*"))
+    events = list((tmp_path / "tb" / ppo_io.TENSORBOARD_DIR).rglob("events.out.tfevents.*"))
     assert events
     acc = EventAccumulator(str(events[0].parent))
     acc.Reload()
@@ -66,7 +66,7 @@ def test_tensorboard_logger_writes_every_progress_column(tmp_path, monkeypatch):
 
 def test_tensorboard_missing_is_a_one_line_error(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(ppo, "tensorboard_available", lambda: False)
+    monkeypatch.setattr(ppo_io, "tensorboard_available", lambda: False)
     assert main(["train", "--logger", "tensorboard", "--out", "o"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: --logger: 'tensorboard' is invalid; allowed: csv"), err

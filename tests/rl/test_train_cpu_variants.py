@@ -1,4 +1,4 @@
-"""``rampmerge train`` gives the same bytes whichever CPU kernels the machine would pick (issue 27).
+"""``rampmerge train`` gives the same bytes whichever CPU kernels the machine would pick.
 
 Two tiny trainings in subprocesses: one plain, one in an environment that makes this process behave like
 another CPU (ATen's scalar kernels as on a CPU without AVX2, another MKL branch, numpy without its AVX2

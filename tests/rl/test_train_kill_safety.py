@@ -26,10 +26,10 @@ import pytest
 import torch
 
 from rampmerge import atomic
+from rampmerge.envs.kinematic_env import KinematicMergeConfig, KinematicMergeEnv
 from rampmerge.errors import ConfigError
-from rampmerge.rl import ppo
+from rampmerge.rl import ppo, ppo_io
 from rampmerge.rl.export import load_checkpoint
-from rampmerge.rl.kinematic_env import KinematicMergeConfig, KinematicMergeEnv
 
 WALL_CLOCK = ("wall_s", "env_steps_per_s")
 
@@ -102,7 +102,7 @@ def _crash_at_the_rename(monkeypatch):
     real_replace = os.replace
 
     def replace(src, dst):
-        if Path(dst).name == ppo.CHECKPOINT_NAME:
+        if Path(dst).name == ppo_io.CHECKPOINT_NAME:
             raise OSError("killed before the rename")
         real_replace(src, dst)
 
@@ -114,8 +114,8 @@ def test_a_crash_inside_the_checkpoint_write_leaves_the_old_checkpoint_and_log(
     tmp_path, monkeypatch, crash, resumed_at_1
 ):
     ppo.train(env_factory, smoke_cfg(1), tmp_path)
-    ckpt = tmp_path / ppo.CHECKPOINT_NAME
-    before = {name: (tmp_path / name).read_bytes() for name in (ppo.CHECKPOINT_NAME, ppo.PROGRESS_NAME)}
+    ckpt = tmp_path / ppo_io.CHECKPOINT_NAME
+    before = {name: (tmp_path / name).read_bytes() for name in (ppo_io.CHECKPOINT_NAME, ppo_io.PROGRESS_NAME)}
     with monkeypatch.context() as patch:
         crash(patch)
         with pytest.raises(OSError, match="killed"):
@@ -126,9 +126,9 @@ def test_a_crash_inside_the_checkpoint_write_leaves_the_old_checkpoint_and_log(
     assert temporaries(tmp_path) == []
     # the rerun goes on from it and ends where a clean stop at iteration 1 and a resume end
     ppo.train(env_factory, smoke_cfg(2), tmp_path)
-    assert_same_weights(load_checkpoint(ckpt), load_checkpoint(resumed_at_1 / ppo.CHECKPOINT_NAME))
-    rows = csv_rows(tmp_path / ppo.PROGRESS_NAME)
-    assert without_wall_clock(rows) == without_wall_clock(csv_rows(resumed_at_1 / ppo.PROGRESS_NAME))
+    assert_same_weights(load_checkpoint(ckpt), load_checkpoint(resumed_at_1 / ppo_io.CHECKPOINT_NAME))
+    rows = csv_rows(tmp_path / ppo_io.PROGRESS_NAME)
+    assert without_wall_clock(rows) == without_wall_clock(csv_rows(resumed_at_1 / ppo_io.PROGRESS_NAME))
     assert [r["iteration"] for r in rows] == ["1.0", "2.0"]
 
 
@@ -138,7 +138,7 @@ def test_a_crash_between_checkpoint_and_progress_loses_no_row(tmp_path, monkeypa
     calls = {"n": 0}
 
     def write(path, text):
-        if Path(path).name == ppo.PROGRESS_NAME:
+        if Path(path).name == ppo_io.PROGRESS_NAME:
             calls["n"] += 1
             if calls["n"] == 2:  # the second iteration's log
                 raise OSError("killed after the checkpoint")
@@ -148,25 +148,25 @@ def test_a_crash_between_checkpoint_and_progress_loses_no_row(tmp_path, monkeypa
         patch.setattr(ppo, "write_text_atomic", write)
         with pytest.raises(OSError, match="killed"):
             ppo.train(env_factory, smoke_cfg(2), tmp_path)
-    state = load_checkpoint(tmp_path / ppo.CHECKPOINT_NAME)
+    state = load_checkpoint(tmp_path / ppo_io.CHECKPOINT_NAME)
     assert state["iteration"] == 2 and len(state["progress"]) == 2
-    assert len(csv_rows(tmp_path / ppo.PROGRESS_NAME)) == 1  # the old complete log
+    assert len(csv_rows(tmp_path / ppo_io.PROGRESS_NAME)) == 1  # the old complete log
     ppo.train(env_factory, smoke_cfg(2), tmp_path)  # nothing left to train: the log is rewritten from the checkpoint
-    rows = csv_rows(tmp_path / ppo.PROGRESS_NAME)
+    rows = csv_rows(tmp_path / ppo_io.PROGRESS_NAME)
     assert rows == [{k: str(v) for k, v in row.items()} for row in state["progress"]]
     reference = tmp_path / "uninterrupted"
     ppo.train(env_factory, smoke_cfg(2), reference)
-    assert without_wall_clock(rows) == without_wall_clock(csv_rows(reference / ppo.PROGRESS_NAME))
+    assert without_wall_clock(rows) == without_wall_clock(csv_rows(reference / ppo_io.PROGRESS_NAME))
 
 
 def test_progress_rows_beyond_an_old_checkpoint_are_dropped_on_resume(tmp_path, resumed_at_1):
     """A checkpoint from before they carried their rows, and the old append-then-save's extra row in the log."""
     ppo.train(env_factory, smoke_cfg(1), tmp_path)
-    ckpt = tmp_path / ppo.CHECKPOINT_NAME
+    ckpt = tmp_path / ppo_io.CHECKPOINT_NAME
     state = load_checkpoint(ckpt)
     state.pop("progress", None)
     torch.save(state, ckpt)
-    log = tmp_path / ppo.PROGRESS_NAME
+    log = tmp_path / ppo_io.PROGRESS_NAME
     rows = csv_rows(log)
     duplicate = dict(rows[0], iteration="2.0")  # what a kill between the append and the save left
     with log.open("a", newline="") as fh:
@@ -174,19 +174,19 @@ def test_progress_rows_beyond_an_old_checkpoint_are_dropped_on_resume(tmp_path, 
     ppo.train(env_factory, smoke_cfg(2), tmp_path)
     assert [r["iteration"] for r in csv_rows(log)] == ["1.0", "2.0"]
     assert csv_rows(log)[0] == rows[0]
-    assert_same_weights(load_checkpoint(ckpt), load_checkpoint(resumed_at_1 / ppo.CHECKPOINT_NAME))
+    assert_same_weights(load_checkpoint(ckpt), load_checkpoint(resumed_at_1 / ppo_io.CHECKPOINT_NAME))
 
 
 def test_an_unusable_checkpoint_is_refused_before_the_env_starts_or_a_file_is_written(tmp_path):
     def no_env():
         raise AssertionError("the environment was started for a checkpoint that cannot be resumed")
 
-    ckpt = tmp_path / ppo.CHECKPOINT_NAME
+    ckpt = tmp_path / ppo_io.CHECKPOINT_NAME
     ckpt.write_bytes(b"PK\x03\x04 truncated")
     with pytest.raises(ConfigError) as info:
         ppo.train(no_env, smoke_cfg(1), tmp_path, checkpoint_field="--out")
     assert info.value.field == "--out" and "intact checkpoint.pt" in str(info.value)
-    assert sorted(p.name for p in tmp_path.iterdir()) == [ppo.CHECKPOINT_NAME]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [ppo_io.CHECKPOINT_NAME]
 
 
 def test_a_checkpoint_of_other_networks_is_refused_naming_the_field(tmp_path):
@@ -258,8 +258,8 @@ def _folder_state(folder: Path) -> int:
     between the two renames, all but its last one), policy.npz (if any) loads."""
     from rampmerge.control.policy_numpy import NumpyPolicy
 
-    ckpt = folder / ppo.CHECKPOINT_NAME
-    rows = csv_rows(folder / ppo.PROGRESS_NAME)
+    ckpt = folder / ppo_io.CHECKPOINT_NAME
+    rows = csv_rows(folder / ppo_io.PROGRESS_NAME)
     if not ckpt.exists():
         assert rows == [] and not (folder / "policy.npz").exists()
         with pytest.raises(ConfigError):
@@ -279,8 +279,8 @@ def _folder_state(folder: Path) -> int:
 def _outputs(folder: Path) -> tuple[dict, list[dict], dict[str, np.ndarray], str]:
     with np.load(folder / "policy.npz") as npz:
         policy = {key: npz[key] for key in npz.files}
-    state = load_checkpoint(folder / ppo.CHECKPOINT_NAME)
-    rows = without_wall_clock(csv_rows(folder / ppo.PROGRESS_NAME))
+    state = load_checkpoint(folder / ppo_io.CHECKPOINT_NAME)
+    rows = without_wall_clock(csv_rows(folder / ppo_io.PROGRESS_NAME))
     return state, rows, policy, (folder / "train_config.toml").read_text()
 
 

@@ -1,4 +1,4 @@
-"""Training on V2X beliefs (issue 14): the belief mixture, fine-tuning from an exported policy, the critic warm-up."""
+"""Training on V2X beliefs: the belief mixture, fine-tuning from an exported policy, the critic warm-up."""
 
 from __future__ import annotations
 
@@ -11,19 +11,19 @@ import torch
 from rampmerge.config import ExperimentConfig
 from rampmerge.control.mdp import ObservationSpec
 from rampmerge.control.policy_numpy import NumpyPolicy
-from rampmerge.errors import ConfigError
-from rampmerge.rl import ppo
-from rampmerge.rl.belief_mixture import (
+from rampmerge.envs.belief_mixture import (
     PAPER_MIXTURE,
     BeliefCondition,
     condition_config,
     draw_condition,
     parse_condition,
 )
+from rampmerge.envs.kinematic_env import KinematicMergeConfig, KinematicMergeEnv
+from rampmerge.envs.sumo_env import SumoEnvConfig, SumoMergeEnv
+from rampmerge.errors import ConfigError
+from rampmerge.rl import ppo
 from rampmerge.rl.export import check_init_policy, export_actor_npz, load_actor_npz
-from rampmerge.rl.kinematic_env import KinematicMergeConfig, KinematicMergeEnv
 from rampmerge.rl.models import NetworkConfig, build_actor
-from rampmerge.rl.sumo_env import SumoEnvConfig, SumoMergeEnv
 from rampmerge.seeding import belief_mixture_rng, level_start_rng
 
 # -- the belief conditions --------------------------------------------------------------------------------

@@ -1,15 +1,15 @@
 """The SUMO merge environments of a training run as Ray actors, seen by the trainer as one env with more slots.
 
-The Ray twin of :class:`~rampmerge.rl.parallel_env.ParallelMergeEnv`: actor w owns one
-:class:`~rampmerge.rl.sumo_env.SumoMergeEnv` (one libsumo per actor process) wrapped in the same
-:class:`~rampmerge.rl.parallel_env._AutoReset` with worker index w, so its k-th episode has the root seed
+The Ray twin of :class:`~rampmerge.envs.workers.ParallelMergeEnv`: actor w owns one
+:class:`~rampmerge.envs.sumo_env.SumoMergeEnv` (one libsumo per actor process) wrapped in the same
+:class:`~rampmerge.envs.workers._AutoReset` with worker index w, so its k-th episode has the root seed
 :func:`rampmerge.seeding.worker_episode_seed` ``(seed, w, k)`` wherever it runs, and the concatenated slots are
 those of the local workers. The learner stays in the driver: it sends each actor its slots' actions and gets back
-their :class:`~rampmerge.rl.protocol.StepResult`. Same seeds and worker count give the same weights as the local
+their :class:`~rampmerge.envs.protocol.StepResult`. Same seeds and worker count give the same weights as the local
 backend (tested on a multi-node cluster).
 
 What reaches the actors: the code through the job's runtime env, the scenario as a config mapping whose
-by-path inputs (the built net, a ``net_file``, a BLER CSV) travel by content (:mod:`rampmerge.rl.ray_cluster`).
+by-path inputs (the built net, a ``net_file``, a BLER CSV) travel by content (:mod:`rampmerge.sweep.ray_cluster`).
 An actor whose node is lost is not restarted (its episode state is gone): the iteration fails with the
 one-line error and a rerun resumes from the last checkpoint.
 """
@@ -23,9 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rampmerge.config import ExperimentConfig
+from rampmerge.envs.protocol import StepResult
+from rampmerge.envs.workers import _AutoReset, concat_results
 from rampmerge.errors import RampmergeError
-from rampmerge.rl.parallel_env import _AutoReset, concat_results
-from rampmerge.rl.protocol import StepResult
 
 
 class EnvWorker:
@@ -37,8 +37,8 @@ class EnvWorker:
         import ray
 
         from rampmerge.config import config_from_dict
-        from rampmerge.rl.ray_cluster import localize, materialize
-        from rampmerge.rl.sumo_env import SumoMergeEnv
+        from rampmerge.envs.sumo_env import SumoMergeEnv
+        from rampmerge.sweep.ray_cluster import localize, materialize
 
         digests = sorted({digest for digest, _name in shipped.values()})
         data = dict(zip(digests, ray.get([blobs[d] for d in digests]), strict=True))
@@ -63,7 +63,7 @@ class RayMergeEnv:
     Ray instance of ``workers`` CPUs, started here and shut down by :meth:`close`)."""
 
     def __init__(self, scenario: ExperimentConfig, env_config: Any, workers: int, address: str | None = None) -> None:
-        from rampmerge.rl.ray_cluster import connect, experiment_inputs, read_inputs, require_ray, ship_config
+        from rampmerge.sweep.ray_cluster import connect, experiment_inputs, read_inputs, require_ray, ship_config
 
         ray = self._ray = require_ray()
         self._started_here = connect(address, workers)

@@ -20,8 +20,8 @@ import dataclasses
 
 import numpy as np
 
-from rampmerge.config import TrafficConfig, VehicleConfig
 from rampmerge.traffic import VehicleSpec, insertion_gap_m
+from rampmerge.traffic_config import TrafficConfig, VehicleConfig
 
 LEVEL_WINDOW_M = 5.0
 """A main-road vehicle within this distance (m, in x) of the first ramp vehicle at P makes a level start."""

@@ -1,4 +1,4 @@
-"""The SUMO-backed merge environment: :class:`rampmerge.rl.protocol.MergeEnv` on top of the traffic loop.
+"""The SUMO-backed merge environment: :class:`rampmerge.envs.protocol.SlotEnv` on top of the traffic loop.
 
 Numpy and the loop only (no torch): one :class:`rampmerge.sim.loop.Episode` per ``reset(seed)``, the paper's
 scenario (``ExperimentConfig``) with ``merge.controller = "rl"`` and ``merge.on_violation = "remove"``
@@ -19,11 +19,11 @@ Steps with no agent in any slot are simulated without a decision. The episode is
 ``sim.duration_s`` or, with ``end_when_merged``, once every ramp vehicle has finished.
 
 ``env.belief_mixture`` trains on V2X beliefs: each episode runs under one belief condition drawn from it
-(:mod:`rampmerge.rl.belief_mixture`); without it, under the scenario's ``beliefs``.
+(:mod:`rampmerge.envs.belief_mixture`); without it, under the scenario's ``beliefs``.
 
 ``env.observation`` picks the observation set ("paper" or "extended", :mod:`rampmerge.control.mdp`);
 ``env.level_start_share`` is the share of episodes whose platoon start is rewritten so that a main-road
-vehicle reaches P level with the first ramp vehicle (:mod:`rampmerge.rl.level_start`). The first ramp
+vehicle reaches P level with the first ramp vehicle (:mod:`rampmerge.envs.level_start`). The first ramp
 vehicle's last transition carries two flags in its ``terms`` (no reward terms, not in ``total``):
 ``start_first`` = 1 and ``start_level`` = 1 if a main-road vehicle was within 5 m of it in x at its takeover
 (measured, whether the start was rewritten or not), else 0; the trainer logs their share per iteration.
@@ -41,12 +41,12 @@ from rampmerge import detmath
 from rampmerge.config import ExperimentConfig, MergeConfig
 from rampmerge.config_io import require
 from rampmerge.control import mdp, reward
-from rampmerge.control.takeover import MergeTakeover, MergeVehicle
+from rampmerge.control.takeover import MergeControl, MergeVehicle
+from rampmerge.envs.belief_mixture import condition_config, draw_condition, parse_condition
+from rampmerge.envs.level_start import START_OFFSET_M, level_at_takeover, level_start_specs
+from rampmerge.envs.protocol import StepResult
 from rampmerge.nets.frame import load_frame
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
-from rampmerge.rl.belief_mixture import condition_config, draw_condition, parse_condition
-from rampmerge.rl.level_start import START_OFFSET_M, level_at_takeover, level_start_specs
-from rampmerge.rl.protocol import StepResult
 from rampmerge.seeding import level_start_rng, split_seed
 from rampmerge.sim.loop import Episode, draw_traffic, resolve_net
 from rampmerge.sim.wiring import make_takeover
@@ -68,14 +68,14 @@ class SumoEnvConfig:
     observation_gap_scale_m: float = mdp.ObservationConfig.gap_scale_m
     """dx divisor of the observation (m); exported with the policy so the loop normalises the same way."""
     observation: mdp.ObservationSet = "paper"
-    """Observation set: "paper" (the paper's 9 entries) or "extended" (25: the neighbours' lateral offset,
+    """Observation set: "paper" (the paper's 9 entries) or "extended" (26: the neighbours' lateral offset,
     lateral speed and lane, and a second neighbour ahead and behind; :mod:`rampmerge.control.mdp`)."""
     level_start_share: float = 0.0
     """Share of episodes (0 .. 1) whose start is rewritten so that main.0 reaches P level with ramp.0, within
-    +-5 m at the takeover (:mod:`rampmerge.rl.level_start`); platoon starts only. 0: the paper's start, unchanged."""
+    +-5 m at the takeover (:mod:`rampmerge.envs.level_start`); platoon starts only. 0: the paper's start, unchanged."""
     belief_mixture: tuple[str, ...] = ()
-    """Training on V2X beliefs (issue 14): belief conditions ("perfect" or "<scheme>/<interferers>", e.g.
-    "enhanced/20"; :mod:`rampmerge.rl.belief_mixture`), one drawn uniformly per episode from its own seeded
+    """Training on V2X beliefs: belief conditions ("perfect" or "<scheme>/<interferers>", e.g.
+    "enhanced/20"; :mod:`rampmerge.envs.belief_mixture`), one drawn uniformly per episode from its own seeded
     stream. Empty: every episode under the scenario's ``beliefs`` and ``v2x``."""
     reward: reward.RewardConfig = field(default_factory=reward.RewardConfig)
 
@@ -86,10 +86,10 @@ class SumoEnvConfig:
         require(self.vehicle_timeout_s > 0, "env.vehicle_timeout_s", self.vehicle_timeout_s, "> 0")
         require(self.observation_gap_scale_m > 0, "env.observation_gap_scale_m", self.observation_gap_scale_m, "> 0")
         require(
-            self.observation in mdp.OBSERVATION_SETS,
+            self.observation in mdp.OBSERVATION_TYPES,
             "env.observation",
             self.observation,
-            " or ".join(mdp.OBSERVATION_SETS),
+            " or ".join(mdp.observation_sets()),
         )
         require(0.0 <= self.level_start_share <= 1.0, "env.level_start_share", self.level_start_share, "0 .. 1")
 
@@ -166,7 +166,7 @@ class SumoMergeEnv:
         return tuple("" if mv is None else mv.vehicle_id for mv in self._slots)
 
     # -- slots ---------------------------------------------------------------------------------------------
-    def _takeover(self) -> MergeTakeover:
+    def _takeover(self) -> MergeControl:
         """The episode's takeover: the trainer supplies the actions, and a vehicle gets RL only if a slot is free."""
         takeover = make_takeover(self.config, load_policy=False, admit_rl=self._claim_slot)
         takeover.use_observation(self._observation)
@@ -181,7 +181,7 @@ class SumoMergeEnv:
 
     def _fill_slots(self) -> None:
         ep = self._episode
-        tk = ep.takeover
+        tk = ep.referee
         for vid in self._pending:
             if vid in tk.active:
                 self._slots[self._slots.index(None)] = tk.active[vid]
@@ -224,7 +224,7 @@ class SumoMergeEnv:
     def _ramp_done(self) -> bool:
         ep = self._episode
         n_ramp = sum(s.origin == "ramp" for s in ep.specs) - ep.result.not_inserted
-        return len(ep.takeover.outcomes) >= n_ramp
+        return len(ep.referee.outcomes) >= n_ramp
 
     def _episode_over(self) -> bool:
         ep = self._episode
@@ -282,7 +282,8 @@ class SumoMergeEnv:
         rc = self.env_config.reward
         for i, mv in acting:
             vid = mv.vehicle_id
-            if vid in tk.active and (episode_over or ep.time_s - mv.since_s >= self.env_config.vehicle_timeout_s):
+            timed_out = episode_over or ep.time_s - mv.since_s >= self.env_config.vehicle_timeout_s
+            if vid in ep.referee.active and timed_out:
                 ep.release(vid, "timeout")
             believed = ep.provider.beliefs_of(vid)
             obs, leader, follower = tk.observe(mv, believed)
@@ -290,7 +291,7 @@ class SumoMergeEnv:
             st = mv.state
             x, y, phi = float(st.x_m[0]), float(st.y_m[0]), float(st.heading_rad[0])
             y_front = y + self.merge.wheelbase_m * detmath.sin(phi)
-            result = tk.outcomes.get(vid, "")
+            result = ep.referee.outcomes.get(vid, "")
             if result in ("collision", "road_edge"):
                 t = reward.failure_terms(x, y, y_front, rc)
                 terminated[i] = True

@@ -1,7 +1,7 @@
 """Several SUMO merge environments in worker processes, seen by the trainer as one env with more slots.
 
 libsumo runs one simulation per process, so each worker is a spawned process owning one
-:class:`~rampmerge.rl.sumo_env.SumoMergeEnv`; the trainer's rollout steps all workers at once (they run in
+:class:`~rampmerge.envs.sumo_env.SumoMergeEnv`; the trainer's rollout steps all workers at once (they run in
 parallel while the parent evaluates the actor). Slots are concatenated: worker w owns slots
 [w S, (w + 1) S). Each worker resets its own episodes when they end (autoreset), so ``episode_over`` is
 never set; per-vehicle transitions are unaffected (slot semantics are per vehicle).
@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rampmerge.envs.protocol import StepResult
 from rampmerge.procs import context as worker_context
-from rampmerge.rl.protocol import StepResult
 from rampmerge.seeding import worker_episode_seed
 
 
@@ -54,7 +54,7 @@ class _AutoReset:
 
 def concat_results(parts: list[StepResult]) -> StepResult:
     """The workers' step results as one, slots in worker order (worker w owns slots [w S, (w + 1) S)); the
-    Ray workers (:mod:`rampmerge.rl.ray_workers`) concatenate theirs here too."""
+    Ray workers (:mod:`rampmerge.envs.ray_workers`) concatenate theirs here too."""
     return StepResult(
         next_obs=np.concatenate([p.next_obs for p in parts]),
         reward=np.concatenate([p.reward for p in parts]),

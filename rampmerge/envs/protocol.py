@@ -1,11 +1,11 @@
-"""The environment protocol the PPO trainer drives: a fixed number of agent slots with a validity mask.
+"""The slot protocol (:class:`SlotEnv`) the PPO trainer drives: a fixed number of agent slots with a validity mask.
 
 Every merging vehicle under RL control occupies one slot while it is controlled; when it finishes (success,
 failure, timeout) its slot's transition is flagged done and the slot may host a new vehicle from the next
-decision on. Arrays only (numpy), so a SUMO-coupled implementation (phase 2) and the kinematic test bed
-(:mod:`rampmerge.rl.kinematic_env`) are interchangeable.
+decision on. Arrays only (numpy), so the SUMO env (:mod:`rampmerge.envs.sumo_env`) and the kinematic test bed
+(:mod:`rampmerge.envs.kinematic_env`) are interchangeable.
 
-Per decision step, with S slots and D = 9 observation entries:
+Per decision step, with S slots and D observation entries (9 for the paper's set):
 
 * ``reset(seed) -> (obs [S, D], valid [S])``
 * ``step(actions [S, 2]) -> StepResult``; ``actions[:, 0]`` is a (m/s^2), ``actions[:, 1]`` delta (rad); rows
@@ -52,7 +52,7 @@ class StepResult:
     """[S] the reward's named terms per slot (empty dicts for invalid slots), for logging."""
 
 
-class MergeEnv(Protocol):
+class SlotEnv(Protocol):
     """A multi-agent merge environment with ``n_slots`` agent slots (see the module docstring)."""
 
     n_slots: int

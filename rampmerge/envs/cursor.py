@@ -1,9 +1,9 @@
-"""What a rollout runs on and what it hands back, shared by both rollout paths.
+"""What a rollout runs on and what it hands back (torch-free).
 
 :class:`EnvCursor` is the environment plus where its episode stream stands; :class:`Rollout` is one collection.
-:func:`rampmerge.rl.ppo.collect` (the slot loop) and :mod:`rampmerge.rl.collector` (TorchRL's ``Collector``)
-both drive a cursor and return a rollout, and the trainer in :mod:`rampmerge.rl.ppo` uses either, so these live
-in their own module that both import (no import circle between the two paths).
+:func:`rampmerge.rl.ppo.collect` (the slot loop) drives a cursor and returns a rollout;
+:class:`rampmerge.rl.torchrl_env.MergeTorchEnv` steps over a cursor too, so a TorchRL collector continues the same
+episode stream.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rampmerge.rl.protocol import MergeEnv
+from rampmerge.envs.protocol import SlotEnv
 from rampmerge.seeding import cursor_episode_seed
 
 
@@ -34,7 +34,7 @@ class Rollout:
 class EnvCursor:
     """The environment plus where its episode stream stands (so a run can resume from the episode counter)."""
 
-    def __init__(self, env: MergeEnv, seed: int, episode: int = 0) -> None:
+    def __init__(self, env: SlotEnv, seed: int, episode: int = 0) -> None:
         self.env = env
         self.seed = seed
         self.episode = episode

@@ -1,4 +1,4 @@
-"""Training on V2X beliefs (issue 14): the belief conditions a training episode can be drawn under.
+"""Training on V2X beliefs: the belief conditions a training episode can be drawn under.
 
 A condition is written ``"perfect"`` (ground truth) or ``"<scheme>/<interferers>"`` (C-V2X Mode 4 beliefs with
 that MAC scheme of :data:`rampmerge.v2x.config.SCHEMES` and that many scripted interferers), e.g.
@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from rampmerge.config import MAX_INTERFERERS, ExperimentConfig
+from rampmerge.config import MAX_INTERFERERS, ExperimentConfig, with_scheme
 from rampmerge.errors import ConfigError
 from rampmerge.seeding import belief_mixture_rng
 from rampmerge.v2x.config import SCHEMES
@@ -64,8 +64,7 @@ def condition_config(config: ExperimentConfig, condition: BeliefCondition) -> Ex
     if not condition.scheme:
         return dataclasses.replace(config, beliefs=dataclasses.replace(config.beliefs, mode=PERFECT, interferers=0))
     beliefs = dataclasses.replace(config.beliefs, mode="v2x", interferers=condition.interferers)
-    mac = dataclasses.replace(config.v2x.mac, scheme=condition.scheme)
-    return dataclasses.replace(config, beliefs=beliefs, v2x=dataclasses.replace(config.v2x, mac=mac))
+    return with_scheme(dataclasses.replace(config, beliefs=beliefs), condition.scheme)
 
 
 def draw_condition(conditions: tuple[BeliefCondition, ...], root_seed: int) -> BeliefCondition:

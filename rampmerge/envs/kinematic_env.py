@@ -1,11 +1,11 @@
-"""A SUMO-free kinematic merge environment implementing :class:`rampmerge.rl.protocol.MergeEnv` (numpy only).
+"""A SUMO-free kinematic merge environment implementing :class:`rampmerge.envs.protocol.SlotEnv` (numpy only).
 
 A legitimate fast test bed, *not* the paper's scenario: merging vehicles appear at P on the acceleration-lane
 centre and drive on the kinematic bicycle model under the policy; main-lane vehicles are scripted at one
 constant speed (they do not react, unlike SUMO's CACC vehicles); the reward, the observation and the Hard-C
 checks are the real modules (:mod:`rampmerge.control.reward`, :mod:`~rampmerge.control.mdp`,
 :mod:`~rampmerge.control.collision`). It exists so that the PPO pipeline can be tested and smoke-trained in
-seconds; phase 2 trains on SUMO through the same protocol.
+seconds; training on SUMO runs through the same protocol (:mod:`rampmerge.envs.sumo_env`).
 
 A merging vehicle succeeds when its rear axle reaches O (x >= 0; with wheelbase = length the whole body
 is then past O) without a collision or road-edge violation; it fails on either violation (failure wins if
@@ -20,9 +20,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rampmerge.config_io import require
-from rampmerge.control import bicycle, collision, mdp, reward
+from rampmerge.control import bicycle, collision, kinematics, mdp, reward
+from rampmerge.envs.protocol import StepResult
 from rampmerge.nets.geometry import RampGeometry
-from rampmerge.rl.protocol import StepResult
 
 
 @dataclass(frozen=True)
@@ -102,6 +102,7 @@ class KinematicMergeEnv:
     def __init__(self, config: KinematicMergeConfig | None = None) -> None:
         self.config = config or KinematicMergeConfig()
         self.n_slots = self.config.n_slots
+        self.obs_dim = self.config.observation.dim
         c = self.config
         self._road = c.road
         self._limits = reward.ActionLimits(
@@ -154,12 +155,12 @@ class KinematicMergeEnv:
             self._spawned += 1
             self._next_spawn_s += c.spawn_interval_s
 
-    def _all_kinematics(self, ego_mask: NDArray[np.bool_]) -> tuple[mdp.Kinematics, NDArray[np.int64]]:
+    def _all_kinematics(self, ego_mask: NDArray[np.bool_]) -> tuple[kinematics.Kinematics, NDArray[np.int64]]:
         """Main vehicles then the egos in ``ego_mask``; returns also each slot's index in it (-1 if absent)."""
         idx = np.nonzero(ego_mask)[0]
         st = self._state
         n_main = self._main_x.size
-        others = mdp.Kinematics.of(
+        others = kinematics.Kinematics.of(
             np.concatenate([self._main_x, st.x_m[idx]]),
             np.concatenate([np.zeros(n_main), st.y_m[idx]]),
             np.concatenate([np.full(n_main, self._main_speed), st.speed_mps[idx]]),
@@ -172,7 +173,7 @@ class KinematicMergeEnv:
     def _observe(self, mask: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
         mask = self._active if mask is None else mask
         st = self._state
-        egos = mdp.Kinematics.of(st.x_m, st.y_m, st.speed_mps, st.heading_rad)
+        egos = kinematics.Kinematics.of(st.x_m, st.y_m, st.speed_mps, st.heading_rad)
         others, self_index = self._all_kinematics(mask)
         obs, _ = mdp.build_observation(egos, others, self.config.observation, self_index)
         obs[~mask] = 0.0
@@ -218,8 +219,8 @@ class KinematicMergeEnv:
         # Rewards and the acting vehicles' next observations.
         next_obs = self._observe(acting)
         others, self_index = self._all_kinematics(acting)
-        egos = mdp.Kinematics.of(new.x_m, new.y_m, new.speed_mps, new.heading_rad)
-        nb = mdp.find_neighbours(egos, others, self_index, c.observation.sensing_range_m)
+        egos = kinematics.Kinematics.of(new.x_m, new.y_m, new.speed_mps, new.heading_rad)
+        nb = kinematics.find_neighbours(egos, others, self_index, c.observation.sensing_range_m)
         y_front = bicycle.front_axle_y(new.y_m, new.heading_rad, c.bicycle.wheelbase_m)
         rewards = np.zeros(s)
         terms: list[dict[str, float]] = [{} for _ in range(s)]
