@@ -1,302 +1,51 @@
-"""The typed experiment configuration: one frozen dataclass per component, composed into one config.
+"""The typed experiment configuration: the components' frozen dataclasses, composed into one config.
 
-Every field carries its unit in its name or docstring and the paper's default. Values are validated on
-construction (``__post_init__``); TOML loading rejects unknown keys (:func:`load_config`). The resolved
-config is saved next to every run's results (``config.toml``).
+Each component's config lives beside the component when the component sits below this module: the CACC
+gains and leader rule in :mod:`rampmerge.control.cacc_config`, the merge takeover's in
+:mod:`rampmerge.control.merge_config`, the vehicle type and traffic in :mod:`rampmerge.traffic_config`, the
+radar's in :mod:`rampmerge.beliefs.config`, the sidelink's in :mod:`rampmerge.v2x.config`, the geometry in
+:mod:`rampmerge.nets.geometry`. Here live the configs whose readers sit above (``sim``, the belief providers
+chosen by name) and the checks that span components. Every field carries its unit in its name or docstring and
+the paper's default. Values are validated on construction (``__post_init__``); TOML loading rejects unknown keys
+(:func:`load_config`). The resolved config is saved next to every run's results (``config.toml``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from rampmerge.beliefs.config import SensorConfig
 from rampmerge.beliefs.provider import is_provider, provider_names
 from rampmerge.config_io import from_mapping, load_toml, require, to_mapping
+from rampmerge.control.cacc_config import CaccConfig
 from rampmerge.control.merge_config import MergeConfig
 from rampmerge.errors import ConfigError
 from rampmerge.nets.geometry import RampGeometry
 from rampmerge.sumo_tools import SUMO_OUTPUT_FILES, parse_sumo_option
+from rampmerge.traffic_config import (
+    MAX_VEHICLES_PER_RUN,
+    TrafficConfig,
+    VehicleConfig,
+    check_inflow_count,
+    check_platoon_count,
+)
 from rampmerge.v2x.config import SCHEMES, SidelinkConfig
 from rampmerge.v2x.profiles import study_switches
 
 __all__ = ["ExperimentConfig", "MergeConfig", "config_from_dict", "load_config"]
 
-CaccGainReading = Literal["sumo-defaults", "paper-literal"]
 SumoOutput = Literal["fcd", "tripinfo", "emission", "summary"]
-
-
-@dataclass(frozen=True)
-class CaccGains:
-    """Gains of SUMO's CACC model (``carFollowModel="CACC"``), resolved from the paper.
-
-    The paper's table lists (k2, k3) per mode as gap-closing 0.45/0.125, gap 0.45/0.05, collision
-    avoidance 0.005/0.05. SUMO's defaults are gap-closing 0.005/0.05, gap 0.45/0.0125, collision avoidance
-    0.45/0.05: the paper's six numbers are SUMO's six defaults with the modes permuted and 0.0125 misprinted
-    as 0.125 (the paper says it uses SUMO's CACC). ``sumo-defaults`` (our default) uses SUMO's assignment;
-    ``paper-literal`` applies the table as printed. Both set the speed-control gain from the paper's
-    k1 = 1.0; SUMO writes the same law as a = speedControlGain * (v - v_d), hence the sign.
-    """
-
-    speed_control_gain: float
-    gap_closing_gain_gap: float
-    gap_closing_gain_gap_dot: float
-    gap_gain_gap: float
-    gap_gain_gap_dot: float
-    collision_avoidance_gain_gap: float
-    collision_avoidance_gain_gap_dot: float
-
-    def sumo_attributes(self) -> dict[str, str]:
-        return {
-            "speedControlGain": repr(self.speed_control_gain),
-            "gapClosingControlGainGap": repr(self.gap_closing_gain_gap),
-            "gapClosingControlGainGapDot": repr(self.gap_closing_gain_gap_dot),
-            "gapControlGainGap": repr(self.gap_gain_gap),
-            "gapControlGainGapDot": repr(self.gap_gain_gap_dot),
-            "collisionAvoidanceGainGap": repr(self.collision_avoidance_gain_gap),
-            "collisionAvoidanceGainGapDot": repr(self.collision_avoidance_gain_gap_dot),
-        }
-
-
-def cacc_gains(reading: CaccGainReading, speed_gain_k1: float) -> CaccGains:
-    """The CACC gains for one reading of the paper's table (see :class:`CaccGains`)."""
-    if reading == "sumo-defaults":
-        return CaccGains(-speed_gain_k1, 0.005, 0.05, 0.45, 0.0125, 0.45, 0.05)
-    return CaccGains(-speed_gain_k1, 0.45, 0.125, 0.45, 0.05, 0.005, 0.05)
-
-
-@dataclass(frozen=True)
-class VehicleConfig:
-    """One vehicle type for every vehicle (paper Table 'Simulation Parameters of V2X')."""
-
-    length_m: float = 4.5
-    """Vehicle length (paper: 4.5 m)."""
-    width_m: float = 2.0
-    """Vehicle width (paper: 2.0 m)."""
-    min_gap_m: float = 2.5
-    """SUMO's standstill gap; gaps are reported net of it, as ``vehicle.getLeader`` does (SUMO default 2.5 m)."""
-    accel_mps2: float = 3.0
-    """Maximum acceleration a_max (paper: 3.0 m/s^2)."""
-    decel_mps2: float = 3.0
-    """Comfortable deceleration |a_min| (paper: 3.0 m/s^2); braking beyond it counts as an emergency brake."""
-    emergency_decel_mps2: float = 9.0
-    """Physical braking limit SUMO may use to avoid a collision (SUMO default for passenger cars: 9 m/s^2)."""
-    max_speed_mps: float = 25.0
-    """v_max (paper: 25 m/s)."""
-    desired_speed_mps: float = 20.0
-    """v_d, the CACC cruise speed (paper: 20 m/s); realised as speedFactor = v_d / lane speed limit, speedDev 0."""
-    headway_s: float = 1.0
-    """CACC time headway T_h, SUMO's ``tau`` (paper: 1.0 s)."""
-    speed_gain_k1: float = 1.0
-    """Speed-control gain k1 (paper: 1.0 1/s)."""
-    cacc_gain_reading: CaccGainReading = "sumo-defaults"
-    """How to map the paper's CACC gain table onto SUMO's modes: "sumo-defaults" or "paper-literal"."""
-    emission_class: str = "HBEFA4/PC_petrol_Euro-4"
-    """SUMO emission class, for fuel/CO2 reporting beside the paper's a^2 proxy."""
-
-    def __post_init__(self) -> None:
-        # Upper bounds are physical: what any road vehicle can be or do, no tighter (a study may go to the edge).
-        for name, high, why in (
-            ("length_m", 30.0, "the longest road trains are 25.25 m"),
-            ("width_m", 3.0, "road vehicles are at most 2.55-2.6 m wide"),
-            # Tyre-road friction mu <= ~1.2 caps any car's longitudinal acceleration and braking near 12 m/s^2.
-            ("accel_mps2", 12.0, "tyre friction caps acceleration near 12 m/s^2"),
-            ("decel_mps2", 12.0, "tyre friction caps braking near 12 m/s^2"),
-            ("max_speed_mps", 70.0, "252 km/h, the bound of geometry.speed_limit_mps"),
-            ("desired_speed_mps", 70.0, "252 km/h, the bound of geometry.speed_limit_mps"),
-            ("headway_s", 5.0, "ACC/CACC time gaps are 0.3-2.5 s"),
-        ):
-            value = getattr(self, name)
-            require(0 < value <= high, f"vehicle.{name}", value, f"0 < value <= {high:g} ({why})")
-        # A standstill gap beyond ~2 car lengths is not a gap a driver or CACC keeps in a queue.
-        require(0 <= self.min_gap_m <= 10.0, "vehicle.min_gap_m", self.min_gap_m, "0 .. 10")
-        require(
-            self.emergency_decel_mps2 <= 12.0,
-            "vehicle.emergency_decel_mps2",
-            self.emergency_decel_mps2,
-            "<= 12 (tyre friction caps braking near 12 m/s^2)",
-        )
-        require(
-            self.emergency_decel_mps2 >= self.decel_mps2,
-            "vehicle.emergency_decel_mps2",
-            self.emergency_decel_mps2,
-            f">= vehicle.decel_mps2 ({self.decel_mps2})",
-        )
-        require(
-            self.desired_speed_mps <= self.max_speed_mps,
-            "vehicle.desired_speed_mps",
-            self.desired_speed_mps,
-            f"<= vehicle.max_speed_mps ({self.max_speed_mps})",
-        )
-        # k1 is an inverse time constant: above 10 1/s (a 0.1 s response) it is faster than the actuator and
-        # than one 0.1 s step, and the speed loop oscillates.
-        require(0 < self.speed_gain_k1 <= 10.0, "vehicle.speed_gain_k1", self.speed_gain_k1, "0 < k1 <= 10 (1/s)")
-
-    @property
-    def gains(self) -> CaccGains:
-        return cacc_gains(self.cacc_gain_reading, self.speed_gain_k1)
-
-
-TrafficMode = Literal["platoon", "inflow"]
-LeaderRule = Literal["projected", "sumo"]
-
-
-@dataclass(frozen=True)
-class TrafficConfig:
-    """How vehicles enter an episode.
-
-    ``platoon`` (the paper): at t = 0, each road's adjusting area holds round(rho * L_a) vehicles,
-    rho ~ U(density_min, density_max), with speeds ~ U(initial_speed_min, initial_speed_max) and positions
-    uniform subject to a gap that SUMO's insertion check accepts. ``inflow`` (beyond the paper): vehicles
-    enter at the start of each road as a Poisson stream; statistics start after ``warmup_s``.
-    """
-
-    mode: TrafficMode = "platoon"
-    """"platoon" (paper) or "inflow"."""
-    density_min_veh_per_km: float = 28.0
-    """rho_min per road over the adjusting area (paper: 28 veh/km)."""
-    density_max_veh_per_km: float = 35.0
-    """rho_max per road over the adjusting area (paper: 35 veh/km)."""
-    initial_speed_min_mps: float = 12.0
-    """Lower bound of the initial speed draw. The paper says U(v_min, v_max) = U(0, 25); its authors' code
-    draws 15 +- 3 m/s, which we follow (a standing start at 0 m/s next to 25 m/s is not a merge scenario)."""
-    initial_speed_max_mps: float = 18.0
-    """Upper bound of the initial speed draw (authors' code: 18 m/s)."""
-    main_road: bool = True
-    """Place vehicles on the main road."""
-    merge_road: bool = True
-    """Place vehicles on the merge road (ramp)."""
-    insertion_margin_m: float = 0.5
-    """Extra gap beyond the minimum SUMO's insertion check needs (m)."""
-    insertion_speed_margin_mps: float = 1.0
-    """The insertion gap is computed as if the follower were this much faster (m/s): SUMO's CACC insertion
-    check is stepwise and needs up to ~3.4 m more than the smooth formula (see rampmerge.traffic)."""
-    inflow_veh_per_h: float = 900.0
-    """Inflow mode only: mean arrivals per hour and road."""
-    warmup_s: float = 60.0
-    """Inflow mode only: time before statistics (summary, objective terms) are collected."""
-
-    def __post_init__(self) -> None:
-        require(self.density_min_veh_per_km > 0, "traffic.density_min_veh_per_km", self.density_min_veh_per_km, "> 0")
-        require(
-            self.density_max_veh_per_km >= self.density_min_veh_per_km,
-            "traffic.density_max_veh_per_km",
-            self.density_max_veh_per_km,
-            f">= traffic.density_min_veh_per_km ({self.density_min_veh_per_km})",
-        )
-        # Jam density: bumper to bumper at the default 4.5 m length + 2.5 m minGap is 1000 / 7 = 143 veh/km.
-        require(
-            self.density_max_veh_per_km <= 140.0,
-            "traffic.density_max_veh_per_km",
-            self.density_max_veh_per_km,
-            "<= 140 (jam density)",
-        )
-        require(
-            0 <= self.initial_speed_min_mps <= 70.0,
-            "traffic.initial_speed_min_mps",
-            self.initial_speed_min_mps,
-            "0 .. 70",
-        )
-        # 70 m/s (252 km/h) is the bound of geometry.speed_limit_mps and vehicle.max_speed_mps.
-        require(
-            self.initial_speed_min_mps <= self.initial_speed_max_mps <= 70.0,
-            "traffic.initial_speed_max_mps",
-            self.initial_speed_max_mps,
-            f"traffic.initial_speed_min_mps ({self.initial_speed_min_mps}) .. 70",
-        )
-        require(
-            self.main_road or self.merge_road, "traffic.merge_road", self.merge_road, "true when main_road is false"
-        )
-        # Extra insertion gap: 100 m (about the gap at 25 m/s with a 4 s headway) already thins a platoon to a
-        # few vehicles per road; more only makes the placement fail.
-        require(
-            0 <= self.insertion_margin_m <= 100.0, "traffic.insertion_margin_m", self.insertion_margin_m, "0 .. 100"
-        )
-        # The margin is added to a follower's speed (<= 70 m/s); 10 m/s covers the ~1 m/s SUMO's stepwise
-        # insertion check needs many times over.
-        require(
-            0 <= self.insertion_speed_margin_mps <= 10.0,
-            "traffic.insertion_speed_margin_mps",
-            self.insertion_speed_margin_mps,
-            "0 .. 10",
-        )
-        # Arrivals enter one lane per road. A lane carries at most ~2400-2800 veh/h at 20-25 m/s with a 1 s
-        # headway (v / (v T_h + length + minGap)), and never more than 3600 veh/h (one vehicle per second) at
-        # T_h >= 1 s; a higher rate only grows SUMO's insertion queue (and, unbounded, exhausted memory).
-        require(
-            0 < self.inflow_veh_per_h <= 3600.0,
-            "traffic.inflow_veh_per_h",
-            self.inflow_veh_per_h,
-            "0 < rate <= 3600 veh/h per road (one lane's capacity is ~2400 veh/h)",
-        )
-        # The ramp net is < 1 km long: it fills in about a minute at 15 m/s; an hour of warm-up is generous.
-        require(0 <= self.warmup_s <= 3600.0, "traffic.warmup_s", self.warmup_s, "0 .. 3600")
-
-
-#: Most vehicles one run may create. Two roads at a saturated lane's ~2400 veh/h for two hours make 9600; every
-#: vehicle costs ~0.25 MB of trajectory rows (0.1 s steps, ~40 s in the net, held until the run ends), so
-#: this bound keeps a run within ~2.5 GB. The platoon start reaches it only with a ~36 km adjusting area.
-MAX_VEHICLES_PER_RUN = 10_000
-
-#: With V2X beliefs the sidelink engine and the V2X provider keep state per pair of the vehicles that ever joined
-#: (interferers included), so memory grows with the square of the count: ``rampmerge v2x pdr`` measured 0.55 GB
-#: at 2000 vehicles and 2.4 GB at 4000. The paper's scenario has ~15 vehicles and 0-40 interferers.
-MAX_V2X_VEHICLES_PER_RUN = 2_000
-
-#: The most scripted interferers of a run (``beliefs.interferers``), well within :data:`MAX_V2X_VEHICLES_PER_RUN`.
-MAX_INTERFERERS = 500
-
-
-def check_inflow_count(traffic: TrafficConfig, duration_s: float, limit: int = MAX_VEHICLES_PER_RUN) -> None:
-    """Refuse an inflow run whose expected arrivals exceed ``limit`` (the rate is bounded by lane capacity
-    already, so the duration is what makes the count too large)."""
-    roads = int(traffic.main_road) + int(traffic.merge_road)
-    longest_s = limit * 3600.0 / (roads * traffic.inflow_veh_per_h)
-    require(
-        duration_s <= longest_s,
-        "sim.duration_s",
-        duration_s,
-        f"<= {longest_s:.0f} s at traffic.inflow_veh_per_h = {traffic.inflow_veh_per_h:g} on {roads} road(s) "
-        f"(a run creates at most {limit} vehicles)",
-    )
-
-
-def check_platoon_count(traffic: TrafficConfig, adjusting_length_m: float, limit: int = MAX_VEHICLES_PER_RUN) -> None:
-    """Refuse a platoon start with more than ``limit`` vehicles at the densest draw (the density is bounded by
-    jam density already, so the adjusting area is what makes the count too large)."""
-    roads = int(traffic.main_road) + int(traffic.merge_road)
-    n = roads * round(traffic.density_max_veh_per_km * adjusting_length_m / 1000.0)
-    longest_m = limit * 1000.0 / (roads * traffic.density_max_veh_per_km)
-    require(
-        n <= limit,
-        "geometry.adjusting_length_m",
-        adjusting_length_m,
-        f"<= {longest_m:.0f} m at traffic.density_max_veh_per_km = {traffic.density_max_veh_per_km:g} on "
-        f"{roads} road(s) (a run creates at most {limit} vehicles)",
-    )
-
-
 CollisionAction = Literal["warn", "remove"]
 
 #: SUMO speed modes: 31 = all checks (safe speed, max accel, max decel, right of way, red light);
 #: 24 = right of way and red light only (no conflicts exist on the ramp net), the loop bounds the rest.
 SPEED_MODE_SAFETY_NET = 31
 SPEED_MODE_BELIEF_ONLY = 24
-
-
-@dataclass(frozen=True)
-class CaccConfig:
-    """How CACC on beliefs picks whom to follow (docs/reference.md, "Leader rules")."""
-
-    leaders: LeaderRule = "projected"
-    """``"projected"``: the nearest believed vehicle ahead in the projected coordinate, whichever road it drives on
-    (the paper's rule: a ramp vehicle can lead a main-road vehicle, virtual platooning). ``"sumo"``: the leaders
-    native SUMO would react to (own lane per sublane, the lane it partly occupies, the lanes ahead across junctions
-    within SUMO's look-ahead, the end of a lane that does not continue), chosen from the beliefs; CACC is asked about
-    each and the minimum applies (:mod:`rampmerge.control.leaders`). With perfect beliefs and ``sim.safety_net =
-    false`` it reproduces native SUMO (``tests/test_native_parity.py``)."""
 
 
 @dataclass(frozen=True)
@@ -370,6 +119,14 @@ class SimConfig:
 Correction = Literal["dead-reckoning", "none"]
 Region = Literal["road", "adjusting-area"]
 
+#: With V2X beliefs the sidelink engine and the V2X provider keep state per pair of the vehicles that ever joined
+#: (interferers included), so memory grows with the square of the count: ``rampmerge v2x pdr`` measured 0.55 GB
+#: at 2000 vehicles and 2.4 GB at 4000. The paper's scenario has ~15 vehicles and 0-40 interferers.
+MAX_V2X_VEHICLES_PER_RUN = 2_000
+
+#: The most scripted interferers of a run (``beliefs.interferers``), well within :data:`MAX_V2X_VEHICLES_PER_RUN`.
+MAX_INTERFERERS = 500
+
 
 def check_belief_mode(mode: str) -> None:
     """``beliefs.mode`` names a provider; the values that once also named a MAC scheme say where it went."""
@@ -382,31 +139,6 @@ def check_belief_mode(mode: str) -> None:
         )
     if not is_provider(mode):
         raise ConfigError("beliefs.mode", mode, "one of " + ", ".join(provider_names()) + ", or 'module:function'")
-
-
-@dataclass(frozen=True)
-class SensorConfig:
-    """On-board range sensor as a fallback (beyond the paper; what real CACC does). Off by default."""
-
-    enabled: bool = False
-    """Use the sensor when V2X information about the leader is missing or too old."""
-    range_m: float = 100.0
-    """Radar range: it sees the same-lane leader within this bumper-to-bumper distance, without delay (m)."""
-    staleness_threshold_ms: float = 300.0
-    """Above this age of the believed leader's information (or with no believed leader, or when the radar sees
-    a same-lane vehicle more than 1 m nearer than the believed leader: one V2X does not know of), the vehicle
-    degrades from CACC on V2X beliefs to ACC on its sensor (ms)."""
-
-    def __post_init__(self) -> None:
-        # Automotive long-range radars see 200-300 m; 500 m is beyond any of them.
-        require(0 < self.range_m <= 500.0, "beliefs.sensor.range_m", self.range_m, "0 < range <= 500")
-        # Beliefs older than 10 s (200 m at 20 m/s) are no information; a larger threshold never triggers.
-        require(
-            0 < self.staleness_threshold_ms <= 10_000.0,
-            "beliefs.sensor.staleness_threshold_ms",
-            self.staleness_threshold_ms,
-            "0 < threshold <= 10000",
-        )
 
 
 @dataclass(frozen=True)
@@ -605,3 +337,9 @@ def load_config(path: str | Path | None) -> ExperimentConfig:
     if path is None:
         return ExperimentConfig()
     return config_from_dict(load_toml(path))
+
+
+def with_scheme(config: ExperimentConfig, scheme: str) -> ExperimentConfig:
+    """``config`` with ``v2x.mac.scheme = scheme`` (the one place a MAC scheme is chosen: the V2X config)."""
+    mac = dataclasses.replace(config.v2x.mac, scheme=scheme)
+    return dataclasses.replace(config, v2x=dataclasses.replace(config.v2x, mac=mac))

@@ -16,9 +16,9 @@ from typing import Literal
 
 import numpy as np
 
-from rampmerge.config import TrafficConfig, VehicleConfig, check_inflow_count, check_platoon_count
 from rampmerge.errors import ConfigError
 from rampmerge.nets.geometry import MAIN_ADJUST, MAIN_OUT, MERGE_ZONE, RAMP, RampGeometry
+from rampmerge.traffic_config import TrafficConfig, VehicleConfig, check_inflow_count, check_platoon_count
 
 Origin = Literal["main", "ramp"]
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import Any, Generic, Protocol, TypeVar
 
 import numpy as np
 
@@ -25,9 +25,10 @@ from rampmerge.beliefs.state import BeliefSet, VehicleState
 from rampmerge.errors import ConfigError
 from rampmerge.targets import is_target, refuse_unregistered, resolve_target
 
-if TYPE_CHECKING:  # annotations only: the leaf never imports the layers above it at run time
-    from rampmerge.config import ExperimentConfig
-    from rampmerge.nets.frame import NetFrame
+#: The run's config and net frame, as the context carries them: the seam does not name the layers above it
+#: (:class:`rampmerge.config.ExperimentConfig`, :class:`rampmerge.nets.frame.NetFrame`).
+ConfigT = TypeVar("ConfigT")
+FrameT = TypeVar("FrameT")
 
 
 class BeliefProvider(Protocol):
@@ -42,18 +43,23 @@ class BeliefProvider(Protocol):
 
 
 @dataclass(frozen=True)
-class ProviderContext:
-    """What a provider factory gets: the run's config, its provider seed stream, the net, and the log switch."""
+class ProviderContext(Generic[ConfigT, FrameT]):
+    """What a provider factory gets: the run's config, its provider seed stream, the net, and the log switch.
 
-    config: ExperimentConfig
+    The simulation hands out ``ProviderContext[ExperimentConfig, NetFrame]`` (:mod:`rampmerge.sim.wiring`); a
+    factory annotates the parameters it reads, e.g. ``ProviderContext[ExperimentConfig, Any]``."""
+
+    config: ConfigT
+    """The run's experiment config (:class:`rampmerge.config.ExperimentConfig`)."""
     seed: np.random.SeedSequence
     """The run's belief stream (:func:`rampmerge.seeding.split_seed`'s ``v2x``): split it, never reseed globally."""
-    frame: NetFrame
+    frame: FrameT
+    """The net's frame (:class:`rampmerge.nets.frame.NetFrame`): lanes, lengths and the merge point."""
     log: bool = False
     """Keep one sample row per (control instant, observer, target) for ``beliefs.csv``."""
 
 
-ProviderFactory = Callable[[ProviderContext], BeliefProvider]
+ProviderFactory = Callable[[ProviderContext[Any, Any]], BeliefProvider]
 
 #: Providers known by name: ``beliefs.mode`` -> ``"module:function"`` of the factory.
 BUILTIN_PROVIDERS: dict[str, str] = {

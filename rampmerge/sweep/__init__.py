@@ -2,8 +2,9 @@
 fresh worker processes (a chunk of runs each, locally or on Ray), resumable, merged into tidy CSV tables.
 
 Layers, each usable alone: :mod:`.spec` (parse and expand a sweep file), :mod:`.runners` (the runner
-registry), :mod:`.execute` (runs in a worker, and the local and Ray schedulers), :mod:`.tables`
-(runs, aggregate, failures and the manifest), :mod:`.sweep` (the whole pipeline), :mod:`.evaluate`
+registry), :mod:`.execute` (what becomes of a run), :mod:`.worker` (what runs in a worker process),
+:mod:`.local` and :mod:`.ray_backend` (the local and Ray schedulers; :mod:`.ray_cluster`: the cluster),
+:mod:`.tables` (runs, aggregate, failures and the manifest), :mod:`.sweep` (the whole pipeline), :mod:`.evaluate`
 (``rampmerge evaluate``'s seeds on the same executor).
 """
 

@@ -68,7 +68,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from rampmerge.atomic import writable_folder
-    from rampmerge.rl.ray_cluster import check_backend
+    from rampmerge.sweep.ray_cluster import check_backend
     from rampmerge.sweep.spec import load_sweep
     from rampmerge.sweep.sweep import run_sweep
 

@@ -1,17 +1,40 @@
-"""Paired differences between levels of one factor of a sweep (common random numbers).
+"""Paired differences (common random numbers): two arms run on the same seeds, compared seed by seed.
 
-Every cell of a sweep runs the same seeds, so two cells that differ in one factor only (say the MAC scheme)
-can be compared seed by seed: the difference per seed removes the variance the two share (same traffic, same
-channel draws where the choices coincide). The CI is the t-based one of :func:`rampmerge.stats.describe`.
+The difference per seed removes the variance the two arms share (same traffic, same channel draws where the
+choices coincide). :func:`paired_difference` is the arithmetic, once: the t-based statistics
+(:func:`rampmerge.stats.describe`) of ``a - b`` over the pairs both arms have. :func:`paired_differences`
+applies it to the cells of a sweep that differ in one factor only (say the MAC scheme); the campaigns apply it
+to two evaluations' per-seed tables.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import pandas as pd
 
 from rampmerge.stats import describe
+
+
+def paired_stats(a: pd.Series, b: pd.Series) -> dict[str, float]:
+    """:func:`~rampmerge.stats.describe` of ``a - b``, aligned by label, over the pairs where both are finite:
+    ``n``, ``mean``, ``std``, ``ci95_half_width``, ``ci95_low``, ``ci95_high`` (NaN where undefined)."""
+    return _difference_stats(a - b)
+
+
+def _difference_stats(diff: pd.Series) -> dict[str, float]:
+    """:func:`~rampmerge.stats.describe` of the finite per-seed differences, in their order."""
+    return describe(diff.dropna().astype(float).tolist())
+
+
+def paired_difference(a: pd.Series, b: pd.Series) -> tuple[float, float, int]:
+    """Mean and 95% t half-width of ``a - b`` over the labels (seeds) both have with finite values, and how many
+    pairs that is; ``(nan, nan, 0)`` without a pair."""
+    stats = paired_stats(a, b)
+    if not stats["n"]:
+        return math.nan, math.nan, 0
+    return float(stats["mean"]), float(stats["ci95_half_width"]), int(stats["n"])
 
 
 def paired_differences(
@@ -22,7 +45,8 @@ def paired_differences(
     cell_keys: Sequence[str],
     metrics: Sequence[str],
 ) -> pd.DataFrame:
-    """Per treatment level, cell and metric: statistics of ``treatment - reference`` over the shared seeds.
+    """Per treatment level, cell and metric: the statistics of :func:`paired_stats` of ``treatment - reference``
+    over the shared seeds.
 
     ``runs`` is a sweep's ``runs.csv`` (one row per run, with a ``seed`` column); ``cell_keys`` are the other
     factors that identify a cell. Seeds present for only one side are left out (``n`` counts the pairs).
@@ -40,6 +64,6 @@ def paired_differences(
             groups = diff.groupby(list(cell_keys), sort=True) if cell_keys else [((), diff)]
             for key, group in groups:
                 key = key if isinstance(key, tuple) else (key,)
-                stats = describe(group["diff"].dropna().astype(float).tolist())
+                stats = _difference_stats(group["diff"])
                 rows.append({"treatment": level, **dict(zip(cell_keys, key, strict=True)), "metric": metric, **stats})
     return pd.DataFrame(rows)

@@ -15,8 +15,8 @@ A runner may name two hooks, both run in the parent process before any run start
 And one hook for the Ray backend, run in the parent after ``prepare``:
 
 - ``inputs(config: dict) -> dict[str, str]``: every file one run reads by path, as dotted config key (or
-  :data:`rampmerge.rl.ray_cluster.NET_CACHE_KEY` + net file name) -> path here. A Ray worker gets each by
-  content, never by path (:mod:`rampmerge.rl.ray_cluster`); a runner without the hook reads no files.
+  :data:`rampmerge.sweep.ray_cluster.NET_CACHE_KEY` + net file name) -> path here. A Ray worker gets each by
+  content, never by path (:mod:`rampmerge.sweep.ray_cluster`); a runner without the hook reads no files.
 
 Functions are named by ``"module:function"`` strings and imported lazily, so that a fresh worker process
 (spawn start method, or a Ray worker) can resolve them by import and nothing heavy is imported before it
@@ -81,7 +81,7 @@ def validate_episode(config: Mapping[str, Any]) -> dict[str, Any]:
     resolved = config_from_dict(dict(config))
     if resolved.merge.controller == "rl" and resolved.merge.policy:
         from rampmerge.control.policy_numpy import EXPORTED, NumpyPolicy
-        from rampmerge.control.takeover import resolve_policy_path
+        from rampmerge.sim.wiring import resolve_policy_path
 
         found = resolve_policy_path(resolved.merge.policy)  # as the episode finds and loads it
         if not found.is_file():
@@ -112,14 +112,14 @@ def run_episode(config: Mapping[str, Any], seed: int, out_dir: Path) -> dict[str
 
 def episode_inputs(config: Mapping[str, Any]) -> dict[str, str]:
     """The files an episode reads: its net (built or ``net_file``), ``merge.policy``, a BLER CSV."""
-    from rampmerge.rl.ray_cluster import experiment_inputs
+    from rampmerge.sweep.ray_cluster import experiment_inputs
 
     return experiment_inputs(config)
 
 
 def evaluate_inputs(config: Mapping[str, Any]) -> dict[str, str]:
     """The files an ``evaluate`` run reads: those of its ``experiment`` config."""
-    from rampmerge.rl.ray_cluster import experiment_inputs
+    from rampmerge.sweep.ray_cluster import experiment_inputs
 
     return experiment_inputs(config, "experiment.")
 

@@ -26,10 +26,13 @@ from typing import Any, Literal
 
 from rampmerge.atomic import write_text_atomic
 from rampmerge.errors import ConfigError
-from rampmerge.sweep.execute import RunOutcome, read_summary, run_dir, run_local, run_ray, usable_cores
+from rampmerge.sweep.execute import RunOutcome, usable_cores
+from rampmerge.sweep.local import run_local
+from rampmerge.sweep.ray_backend import run_ray
 from rampmerge.sweep.runners import get_runner
 from rampmerge.sweep.spec import RunPlan, SweepSpec, plan_runs, prepare_runs
 from rampmerge.sweep.tables import all_versions, git_commit, manifest_text, table_texts, utc_now
+from rampmerge.sweep.worker import read_summary, run_dir
 
 log = logging.getLogger(__name__)
 
@@ -123,7 +126,7 @@ def run_sweep(
     ``jobs``: parallel runs (local default: the number of cores; Ray default: the cluster's CPUs).
     ``chunk``: runs per worker process (overrides the sweep file's, whose default is the runner's).
     ``timeout_s`` overrides the sweep file's. ``max_retries`` (Ray): re-runs of a task whose worker or node
-    died (default :data:`~rampmerge.rl.ray_cluster.RAY_MAX_RETRIES`). ``progress(outcome, done, total)`` is
+    died (default :data:`~rampmerge.sweep.ray_cluster.RAY_MAX_RETRIES`). ``progress(outcome, done, total)`` is
     called once with ``outcome=None`` after the finished runs are counted, then after each run. A Ctrl-C stops the
     workers, writes the tables of the whole results so far, and returns ``interrupted=True``.
     """

@@ -48,6 +48,17 @@ def test_importing_a_leaf_module_loads_no_upper_layer(module):
     assert upper == [] and external == [], f"{module} loads {upper + external}"
 
 
+#: What the seam sits below besides :data:`FORBIDDEN_PREFIXES` (the controllers may import nets and each other).
+ABOVE_THE_SEAM = ("rampmerge.config", "rampmerge.control", "rampmerge.nets", "rampmerge.traffic", "rampmerge.render")
+
+
+@pytest.mark.parametrize("module", [m for m in leaf_modules() if m.startswith("rampmerge.beliefs")])
+def test_importing_a_seam_module_loads_nothing_it_sits_below(module):
+    packages = tuple(f"{name}." for name in ABOVE_THE_SEAM)
+    above = [m for m in loaded_by(module) if m in ABOVE_THE_SEAM or m.startswith(packages)]
+    assert above == [], f"{module} loads {above}"
+
+
 def test_the_check_sees_an_upper_layer():
     """The probe itself works: the loop does load the simulation and the seam."""
     loaded = loaded_by("rampmerge.sim.loop")

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rampmerge.sweep import execute, load_sweep, run_sweep
+from rampmerge.sweep import load_sweep, ray_backend, run_sweep
 
 pytest.importorskip("ray")
 
@@ -35,14 +35,14 @@ duration_s = 3.0
 def capture_tasks(monkeypatch: pytest.MonkeyPatch) -> list[dict]:
     """Every task payload the Ray backend sends, as it sends it."""
     sent: list[dict] = []
-    original = execute.remote_task_of
+    original = ray_backend.remote_task_of
 
     def recording(*args, **kwargs):
         task = original(*args, **kwargs)
         sent.append(task)
         return task
 
-    monkeypatch.setattr(execute, "remote_task_of", recording)
+    monkeypatch.setattr(ray_backend, "remote_task_of", recording)
     return sent
 
 
@@ -75,7 +75,7 @@ def test_a_cluster_without_token_authentication_is_warned_about_once(tmp_path, l
     """The test cluster runs without authentication (RAY_AUTH_MODE=disabled, set by Cluster in this process):
     connecting to it by --address says so in one warning line, once per command; a cluster with token
     authentication gets none."""
-    from rampmerge.rl import ray_cluster
+    from rampmerge.sweep import ray_cluster
 
     path = tmp_path / "one.toml"  # not the "where" runner: its record of attempts on each node is the last test's
     path.write_text(ONE_EPISODE)
@@ -187,7 +187,7 @@ def test_two_ray_env_workers_train_the_weights_of_two_local_workers(tmp_path, lo
     import torch
 
     from rampmerge.config_io import from_mapping
-    from rampmerge.rl.ppo import PROGRESS_NAME
+    from rampmerge.rl.ppo_io import PROGRESS_NAME
     from rampmerge.rl.train_sumo import POLICY_NAME, TrainConfig, train_from_config
 
     torch.set_num_threads(1)
@@ -230,13 +230,13 @@ def test_a_node_lost_mid_sweep_costs_no_run_and_no_run_twice(tmp_path, local_clu
     spec = load_sweep(path)
     tasks = capture_tasks(monkeypatch)
     written: list[str] = []
-    original = execute.write_returned_run
+    original = ray_backend.write_returned_run
 
     def counting(out, plan, result):
         written.append(plan.run_id)
         original(out, plan, result)
 
-    monkeypatch.setattr(execute, "write_returned_run", counting)
+    monkeypatch.setattr(ray_backend, "write_returned_run", counting)
     reported: list[str] = []
     removed: list[str] = []
 

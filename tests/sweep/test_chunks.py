@@ -50,7 +50,7 @@ def test_a_killed_worker_keeps_its_finished_runs_and_its_run_in_flight_is_rerun_
     sweep = tmp_path / "sweep.toml"
     sweep.write_text('runner = "toy"\nseeds = [1, 2, 3, 4, 5, 6]\n[base]\nfail_seed = 3\nfail_how = "kill"\n')
     out = tmp_path / "out"
-    with caplog.at_level(logging.INFO, logger="rampmerge.sweep.execute"):
+    with caplog.at_level(logging.INFO, logger="rampmerge.sweep.local"):
         result = run_sweep(load_sweep(sweep), out, jobs=1, chunk=4)
     assert (result.n_ok, result.n_failed) == (5, 1)
     by_seed = {seed: pid for (_, seed), pid in pids(out).items()}

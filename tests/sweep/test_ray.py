@@ -44,7 +44,7 @@ def test_ray_backend_matches_local_and_isolates_a_killed_worker(tmp_path: Path):
 def test_a_local_instance_listens_on_the_loopback_address_only():
     import ray
 
-    from rampmerge.rl.ray_cluster import connect
+    from rampmerge.sweep.ray_cluster import connect
 
     assert connect(None, 1)
     try:

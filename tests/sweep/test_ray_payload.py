@@ -13,8 +13,8 @@ import pytest
 from rampmerge.config import config_from_dict
 from rampmerge.nets.build import SUMO_NETS_DIR, net_for
 from rampmerge.nets.geometry import RampGeometry
-from rampmerge.rl.ray_cluster import NET_CACHE_KEY, experiment_inputs, localize, materialize, net_cache_dir
-from rampmerge.sweep import execute
+from rampmerge.sweep import ray_backend
+from rampmerge.sweep.ray_cluster import NET_CACHE_KEY, experiment_inputs, localize, materialize, net_cache_dir
 from rampmerge.sweep.runners import get_runner
 from rampmerge.sweep.spec import SweepSpec, plan_runs
 
@@ -55,12 +55,12 @@ def test_no_task_names_a_driver_path_and_the_worker_copies_are_the_files(tmp_pat
     spec = SweepSpec(runner="episode", seeds=(1, 2), base=base)
     plans = plan_runs(spec)
     fake = FakeRay()
-    reader = execute._InputReader(get_runner("episode").inputs, fake)
+    reader = ray_backend._InputReader(get_runner("episode").inputs, fake)
     tasks = []
     for plan in plans:
         shipped = reader.shipped(plan)
         assert set(shipped) == {"net_file", "merge.policy", "v2x.reception.bler_table"}
-        tasks.append(execute.remote_task_of(plan, get_runner("episode").run, shipped))
+        tasks.append(ray_backend.remote_task_of(plan, get_runner("episode").run, shipped))
     assert len(fake.store) == 3  # each file read and put once for both runs
     blob = pickle.dumps(tasks)
     driver = {str(tmp_path), str(REPO), str(Path.home()), str(Path.cwd())}
@@ -94,4 +94,4 @@ def test_a_built_net_goes_where_the_worker_looks_for_it():
 def test_a_returned_file_outside_its_run_folder_is_refused(tmp_path):
     plan = plan_runs(SweepSpec(runner="episode", seeds=(1,), base={"sim": {"duration_s": 1.0}}))[0]
     with pytest.raises(ValueError, match="outside its folder"):
-        execute.write_returned_run(tmp_path, plan, {"status": "ok", "metrics": {}, "files": {"../x": b""}})
+        ray_backend.write_returned_run(tmp_path, plan, {"status": "ok", "metrics": {}, "files": {"../x": b""}})
