@@ -19,82 +19,28 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from rampmerge import __version__
-from rampmerge.atomic import writable_folder
+from rampmerge.cli_args import (
+    SET_HELP,
+    config_table,
+    experiment_config,
+    out_dir,
+    run_sim_options,
+    seed_arg,
+    threads_arg,
+)
 from rampmerge.control.merge_config import SHIELDS
 from rampmerge.errors import ConfigError, RampmergeError
 from rampmerge.targets import REGISTERED_ONLY_ENV, REGISTERED_ONLY_HELP, registered_only
 from rampmerge.v2x.config import SCHEMES
 
 if TYPE_CHECKING:
-    from rampmerge.config import ExperimentConfig, SimConfig
+    pass
 
 log = logging.getLogger("rampmerge")
 
 #: Modules that each add sub-commands with ``add_parser(subparsers)``; each must import fast (no heavy deps
 #: at module level).
 SUBCOMMAND_MODULES = ("rampmerge.v2x.cli", "rampmerge.sweep.cli", "rampmerge.report.cli")
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise ConfigError("--seed", text, "an integer 0 .. 2**63-1") from None
-    if not 0 <= value < 2**63:
-        raise ConfigError("--seed", value, "an integer 0 .. 2**63-1")
-    return value
-
-
-def _out_dir(text: str) -> Path:
-    """``--out`` checked before any work (:func:`rampmerge.atomic.writable_folder`)."""
-    return writable_folder(text, "--out")
-
-
-def _config_table(args: argparse.Namespace) -> dict[str, object]:
-    """The table of ``--config`` (empty: the embedded default) with the ``--set key=value`` overrides; the caller
-    builds (and so validates) its config from it, like from the file."""
-    from rampmerge.config_io import apply_overrides, load_toml
-
-    return apply_overrides(load_toml(args.config) if args.config else {}, args.set)
-
-
-def _experiment_config(args: argparse.Namespace) -> ExperimentConfig:
-    """``--config`` (or the embedded default) with the ``--set key=value`` overrides, validated like the file."""
-    from rampmerge.config import config_from_dict
-
-    return config_from_dict(_config_table(args))
-
-
-def _run_sim_options(args: argparse.Namespace, sim: SimConfig) -> dict[str, object]:
-    """The ``sim`` fields ``rampmerge run``'s own flags set (``--gui``, ``--delay``, ``--start``,
-    ``--sumo-output``, ``--sumo-option``), each checked under its flag's name."""
-    from rampmerge.sumo_tools import SUMO_OUTPUT_FILES, parse_sumo_option
-
-    changes: dict[str, object] = {}
-    if args.gui:
-        changes["gui"] = True
-    if args.delay is not None:
-        if not args.gui:
-            raise ConfigError("--delay", args.delay, "only with --gui")
-        if not 0.0 <= args.delay <= 60000.0:
-            raise ConfigError("--delay", args.delay, "0 .. 60000 (ms)")
-        changes["gui_delay_ms"] = args.delay
-    if args.start:
-        if not args.gui:
-            raise ConfigError("--start", True, "only with --gui")
-        changes["gui_start"] = True
-    if args.sumo_output is not None:
-        names = [name.strip() for name in args.sumo_output.split(",")]
-        if not all(name in SUMO_OUTPUT_FILES for name in names) or len(set(names)) != len(names):
-            raise ConfigError(
-                "--sumo-output", args.sumo_output, "a comma-separated list of " + ",".join(SUMO_OUTPUT_FILES)
-            )
-        changes["sumo_outputs"] = tuple(names)
-    for text in args.sumo_option:
-        parse_sumo_option(text, "--sumo-option")
-    if args.sumo_option:
-        changes["sumo_options"] = (*sim.sumo_options, *args.sumo_option)
-    return changes
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -106,11 +52,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         from rampmerge.sim.session import require_display
 
         require_display("--gui")
-    config = _experiment_config(args)
-    if changes := _run_sim_options(args, config.sim):
+    config = experiment_config(args)
+    if changes := run_sim_options(args, config.sim):
         config = dataclasses.replace(config, sim=dataclasses.replace(config.sim, **changes))
-    seed = _seed(args.seed)
-    out = _out_dir(args.out)
+    seed = seed_arg(args.seed)
+    out = out_dir(args.out)
 
     def on_sigterm(signum: int, frame: object) -> None:
         raise KeyboardInterrupt  # like Ctrl-C: run_to_folder removes its temporary folder, the old run stays
@@ -140,7 +86,7 @@ def cmd_nets(args: argparse.Namespace) -> int:
     if not name or name in (".", "..") or os.sep in name or "/" in name or (os.altsep and os.altsep in name):
         raise ConfigError("--name", name, "a file stem without a path separator (the files go into --out)")
     config = load_config(args.config)
-    out = _out_dir(args.out)
+    out = out_dir(args.out)
     net = build_net(config.geometry, out, stem=name)
     print(f"wrote {net}")
     return 0
@@ -152,9 +98,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     from rampmerge.config_io import from_mapping
     from rampmerge.rl.train_sumo import TrainConfig
 
-    cfg = from_mapping(TrainConfig, _config_table(args))
+    cfg = from_mapping(TrainConfig, config_table(args))
     if args.seed is not None:
-        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, seed=_seed(args.seed)))
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, seed=seed_arg(args.seed)))
     if args.iterations is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, iterations=args.iterations))
     if args.logger is not None:
@@ -163,14 +109,14 @@ def cmd_train(args: argparse.Namespace) -> int:
         if not 1 <= args.workers <= 64:
             raise ConfigError("--workers", args.workers, "1 .. 64")
         cfg = dataclasses.replace(cfg, workers=args.workers)
-    from rampmerge.rl.ray_cluster import check_backend
+    from rampmerge.sweep.ray_cluster import check_backend
 
     check_backend(args.backend, args.address)
     logger_field = "--logger" if args.logger is not None else "ppo.logger"
-    from rampmerge.rl.ppo import check_logger
+    from rampmerge.rl.ppo_io import check_logger
 
     check_logger(cfg.ppo.logger, logger_field)  # before any file is written
-    out = _out_dir(args.out)
+    out = out_dir(args.out)
     import torch
 
     from rampmerge.rl.train_sumo import train_from_config
@@ -216,7 +162,7 @@ def _npz_policy(policy: str, out: Path) -> str:
     part of each seed's run identity (beside a digest of the arrays)."""
     if not policy.endswith(".pt"):
         from rampmerge.control.policy_numpy import NumpyPolicy
-        from rampmerge.control.takeover import resolve_policy_path
+        from rampmerge.sim.wiring import resolve_policy_path
 
         found = resolve_policy_path(policy)  # where the episodes will look for it
         if not found.is_file():
@@ -232,62 +178,32 @@ def _npz_policy(policy: str, out: Path) -> str:
     return str(export_checkpoint_npz(policy, out / "policy.npz", field="--policy", out_field="--out"))
 
 
-def with_scheme(config: ExperimentConfig, scheme: str) -> ExperimentConfig:
-    """``config`` with ``v2x.mac.scheme = scheme`` (the one place a MAC scheme is chosen: the V2X config)."""
-    mac = dataclasses.replace(config.v2x.mac, scheme=scheme)
-    return dataclasses.replace(config, v2x=dataclasses.replace(config.v2x, mac=mac))
-
-
 def cmd_evaluate(args: argparse.Namespace) -> int:
     import platform
 
-    from rampmerge.sim.evaluate import FIRST_EVAL_SEED, aggregate, evaluation_config, write_evaluation
-    from rampmerge.sweep.evaluate import run_evaluation
+    from rampmerge.campaigns.evaluation import EvaluationFailedError, EvaluationInterrupted, evaluate
+    from rampmerge.sim.evaluate import FIRST_EVAL_SEED, evaluation_config
 
     if args.controller == "rl" and not args.policy:
         raise ConfigError("--policy", "", "a .npz policy for --controller rl")
     if args.seeds < 1:
         raise ConfigError("--seeds", args.seeds, ">= 1")
-    first = FIRST_EVAL_SEED if args.first_seed is None else _seed(args.first_seed)
+    first = FIRST_EVAL_SEED if args.first_seed is None else seed_arg(args.first_seed)
     if first + args.seeds > 2**40:
         raise ConfigError("--first-seed", first, "< 2**40 - seeds (training seeds are >= 2**40)")
     if args.jobs is not None and args.jobs < 1:
         raise ConfigError("--jobs", args.jobs, "an integer >= 1")
-    from rampmerge.rl.ray_cluster import check_backend
+    from rampmerge.sweep.ray_cluster import check_backend
 
     check_backend(args.backend, args.address)
-    out = _out_dir(args.out)
-    scenario = _experiment_config(args)  # before a checkpoint's export writes out/policy.npz
+    out = out_dir(args.out)
+    scenario = experiment_config(args)  # before a checkpoint's export writes out/policy.npz
     policy = _npz_policy(args.policy, out) if args.policy else ""
     config = evaluation_config(scenario, args.controller, policy, args.beliefs, args.shield)
     if args.scheme is not None:
+        from rampmerge.config import with_scheme
+
         config = with_scheme(config, args.scheme)
-    seeds = list(range(first, first + args.seeds))
-    done = run_evaluation(
-        config,
-        seeds,
-        out,
-        jobs=args.jobs,
-        chunk=args.chunk,
-        timeout_s=args.timeout_s,
-        show_progress=not args.quiet,
-        backend=args.backend,
-        address=args.address,
-    )
-    ran = f"{len(done.rows) - done.n_skipped} ran, {done.n_skipped} already finished"
-    if done.interrupted:
-        print(f"interrupted: {ran}; rerun to resume ({out})", file=sys.stderr)
-        return 130
-    if done.failures:
-        first_failure = min(done.failures, key=lambda f: f.plan.seed)
-        print(
-            f"{len(done.failures)} of {len(seeds)} seeds failed ({ran}); first: seed {first_failure.plan.seed}, "
-            f"{first_failure.kind}: {first_failure.error} (see {out}/runs/{first_failure.plan.run_id}); rerun to retry",
-            file=sys.stderr,
-        )
-        return 1
-    rows = list(done.rows)
-    agg = aggregate(rows)
     meta = {
         "controller": args.controller,
         "policy": args.policy or "",
@@ -297,7 +213,27 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         "first_seed": first,
         "python": platform.python_version(),
     }
-    write_evaluation(out, rows, agg, meta)
+    try:
+        done = evaluate(
+            config,
+            range(first, first + args.seeds),
+            out,
+            meta=meta,
+            complete=True,
+            jobs=args.jobs,
+            chunk=args.chunk,
+            timeout_s=args.timeout_s,
+            show_progress=not args.quiet,
+            backend=args.backend,
+            address=args.address,
+        )
+    except EvaluationInterrupted as stop:
+        print(stop, file=sys.stderr)
+        return 130
+    except EvaluationFailedError as failed:
+        print(failed, file=sys.stderr)
+        return 1
+    agg = done.aggregate
     n = int(agg["merging_vehicles"])
     beliefs = config.beliefs.mode + (f" ({config.v2x.mac.scheme})" if config.beliefs.mode == "v2x" else "")
     print(f"{args.controller} on {args.seeds} seeds ({n} merging vehicles, beliefs {beliefs}):")
@@ -348,22 +284,6 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {_usage_error(message, self.prog)}\n")
 
 
-def _threads(text: str) -> int:
-    """``--threads``: 1 .. the machine's CPUs (torch.set_num_threads refuses 0; more threads than CPUs only
-    make the updates slower)."""
-    cpus = os.cpu_count() or 1
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if not 1 <= value <= cpus:
-        raise argparse.ArgumentTypeError(f"{text!r} is invalid; allowed: an integer in [1, {cpus}] (the CPUs here)")
-    return value
-
-
-SET_HELP = "override one config field, e.g. sim.duration_s=5 (a TOML value; repeatable; validated like the file)"
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(
         prog="rampmerge",
@@ -407,7 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--out", required=True, help="run folder (resumes from its checkpoint.pt)")
     train.add_argument("--seed", help="override ppo.seed")
     train.add_argument("--iterations", type=int, help="override ppo.iterations")
-    train.add_argument("--threads", type=_threads, default=1, help="torch threads (default 1)")
+    train.add_argument("--threads", type=threads_arg, default=1, help="torch threads (default 1)")
     train.add_argument(
         "--logger",
         choices=("csv", "tensorboard"),
@@ -449,7 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
     for module_name in SUBCOMMAND_MODULES:
         try:
             module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:  # a layer that has not landed (or an optional extra) adds nothing
+        except ModuleNotFoundError as exc:  # a module of a missing optional extra adds nothing
             if exc.name is None or not (module_name == exc.name or module_name.startswith(exc.name + ".")):
                 raise
             continue

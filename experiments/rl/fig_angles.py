@@ -2,17 +2,9 @@
 
     python experiments/rl/fig_angles.py --out results/fig-angles [--quick]
 
-Runs ``experiments/fig_angles.toml`` (10 held-out seeds x both controllers, 40 s episodes; ``--quick``:
-``fig_angles_quick.toml``, 3 seeds; resumable) into ``--out``, then writes there:
-- ``angles_envelope.csv``: per controller, quantity (``heading_rad``, ``steering_rad``) and time since the
-  vehicle's handover at P (0.1 s steps): ``n`` (vehicles still under takeover at that time), ``min``, ``max``,
-  ``mean`` over every taken-over merging vehicle of every seed;
-- ``angles_vehicles.csv``: per merging vehicle: outcome, max |Phi|, max |delta|, max |d delta / dt|, takeover
-  duration;
-- ``angles_summary.csv``: per controller: vehicles, the extremes over all of them, and the mean of the
-  per-vehicle maxima;
-- ``fig_angles.png``: Phi and delta against time since P, the max/min band and the mean per controller.
-Vehicles that violated Hard-C keep driving (``on_violation = "continue"``), so their angles are included.
+Runs ``experiments/fig_angles.toml`` (10 held-out seeds x the controllers, 40 s episodes; ``--quick``:
+``fig_angles_quick.toml``, 3 seeds; resumable) into ``--out``, then writes the tables and PNG of
+:mod:`rampmerge.campaigns.angles_figure` there.
 """
 
 from __future__ import annotations
@@ -20,121 +12,30 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
-from figlib import COLORS, CONTROLLERS, LABELS, read_runs, run_figure_sweep, sweep_figure_parser
-from figlib import takeover_rows as load_takeover
+from rampmerge.campaigns import angles_figure as figure
+from rampmerge.campaigns.figure_sweep import sweep_argv, sweep_file
+from rampmerge.campaigns.rl_figures import read_runs, sweep_figure_parser, takeover_rows
+from rampmerge.cli import main as rampmerge_main
+from rampmerge.figures import FigureError, fail
 
-from rampmerge.figures import FigureError, fail, pyplot, save_png
-from rampmerge.sim.outputs import write_csv
-
-QUANTITIES = ("heading_rad", "steering_rad")
-
-
-def envelope(takeover: pd.DataFrame) -> pd.DataFrame:
-    """Per controller, quantity and step since handover: n, min, max, mean over all vehicles (NaNs skipped)."""
-    rows = []
-    for q in QUANTITIES:
-        g = takeover.dropna(subset=[q]).groupby(["controller", "step_index"])[q]
-        stats = g.agg(n="count", min="min", max="max", mean="mean").reset_index()
-        stats.insert(1, "quantity", q)
-        rows.append(stats)
-    table = pd.concat(rows, ignore_index=True)
-    step_s = _step_s(takeover)
-    table.insert(3, "t_since_handover_s", table["step_index"] * step_s)
-    return table.drop(columns="step_index").sort_values(["controller", "quantity", "t_since_handover_s"])
-
-
-def _step_s(takeover: pd.DataFrame) -> float:
-    nonzero = takeover.loc[takeover["step_index"] > 0]
-    if nonzero.empty:
-        return 0.1
-    return float((nonzero["t_since_handover_s"] / nonzero["step_index"]).iloc[0])
-
-
-def vehicle_table(takeover: pd.DataFrame, outcomes: pd.DataFrame) -> pd.DataFrame:
-    """Per (controller, seed, vehicle): outcome, max |Phi|, max |delta|, max steering rate, takeover duration."""
-    keys = ["controller", "seed", "vehicle_id"]
-    step_s = _step_s(takeover)
-    t = takeover.sort_values([*keys, "time_s"])
-    rate = t.groupby(keys)["steering_rad"].diff().abs() / step_s
-    per = (
-        t.assign(abs_heading=t["heading_rad"].abs(), abs_steer=t["steering_rad"].abs(), steer_rate=rate)
-        .groupby(keys)
-        .agg(
-            max_abs_heading_rad=("abs_heading", "max"),
-            max_abs_steering_rad=("abs_steer", "max"),
-            max_abs_steering_rate_rad_per_s=("steer_rate", "max"),
-            takeover_s=("t_since_handover_s", "max"),
-        )
-    )
-    return outcomes.set_index(keys)[["outcome"]].join(per).reset_index()
-
-
-def summary_table(vehicles: pd.DataFrame) -> pd.DataFrame:
-    rows = []
-    for c in CONTROLLERS:
-        v = vehicles[vehicles["controller"] == c]
-        rows.append({
-            "controller": c,
-            "seeds": v["seed"].nunique(),
-            "vehicles": len(v),
-            "success_rate": float((v["outcome"] == "success").mean()) if len(v) else float("nan"),
-            "max_abs_heading_deg": float(np.degrees(v["max_abs_heading_rad"].max())),
-            "mean_max_abs_heading_deg": float(np.degrees(v["max_abs_heading_rad"].mean())),
-            "max_abs_steering_deg": float(np.degrees(v["max_abs_steering_rad"].max())),
-            "mean_max_abs_steering_deg": float(np.degrees(v["max_abs_steering_rad"].mean())),
-            "max_abs_steering_rate_deg_per_s": float(np.degrees(v["max_abs_steering_rate_rad_per_s"].max())),
-        })  # fmt: skip
-    return pd.DataFrame(rows)
-
-
-def plot(env: pd.DataFrame, summary: pd.DataFrame, path: Path) -> None:
-    plt = pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
-    titles = {"heading_rad": "heading Phi [deg]", "steering_rad": "steering delta [deg]"}
-    for ax, q in zip(axes, QUANTITIES, strict=True):
-        for c in CONTROLLERS:
-            e = env[(env["controller"] == c) & (env["quantity"] == q)]
-            s = summary[summary["controller"] == c].iloc[0]
-            t = e["t_since_handover_s"]
-            ax.fill_between(t, np.degrees(e["min"]), np.degrees(e["max"]), color=COLORS[c], alpha=0.2, lw=0)
-            ax.plot(t, np.degrees(e["max"]), color=COLORS[c], lw=0.8)
-            ax.plot(t, np.degrees(e["min"]), color=COLORS[c], lw=0.8)
-            ax.plot(
-                t,
-                np.degrees(e["mean"]),
-                color=COLORS[c],
-                lw=1.8,
-                label=f"{LABELS[c]}: mean, max/min over {int(s['vehicles'])} vehicles, {int(s['seeds'])} seeds",
-            )
-        ax.axhline(0.0, color="grey", lw=0.8, ls="--")
-        ax.set_title(titles[q], fontsize=10)
-        ax.set_xlabel("time since handover at P [s]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    save_png(fig, path)
+EXPERIMENTS = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = sweep_figure_parser(__doc__, "3 seeds instead of 10 (fig_angles_quick.toml)")
     args = parser.parse_args(argv)
-    rc = run_figure_sweep(args, "fig_angles")
-    if rc not in (0, 1):
-        return rc
+    rc = 0
+    if not args.tables_only:
+        sweep = sweep_file(EXPERIMENTS, "fig_angles", args.quick)
+        rc = rampmerge_main(sweep_argv(sweep, args.out, args.jobs, args.quiet))
+        if rc not in (0, 1):
+            return rc
     try:
         runs = read_runs(args.out)
-        takeover, outcomes = load_takeover(args.out, runs)
+        takeover, outcomes = takeover_rows(args.out, runs)
     except FigureError as exc:
         return fail(str(exc))
-    env = envelope(takeover)
-    vehicles = vehicle_table(takeover, outcomes)
-    summary = summary_table(vehicles)
-    write_csv(args.out / "angles_envelope.csv", env)
-    write_csv(args.out / "angles_vehicles.csv", vehicles)
-    write_csv(args.out / "angles_summary.csv", summary)
-    plot(env, summary, args.out / "fig_angles.png")
+    summary = figure.write_figure(args.out, takeover, outcomes)
     print(summary.round(3).to_string(index=False))
     print(f"wrote {args.out}/angles_envelope.csv, angles_vehicles.csv, angles_summary.csv, fig_angles.png")
     return rc

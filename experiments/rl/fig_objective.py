@@ -6,164 +6,37 @@ the lateral RL policy vs CACC-TP.
 Runs ``experiments/fig_objective.toml`` (fixed densities 15 / 20 / 28 / 35 / 40 veh/km, i.e. 3 / 4 / 6 / 7 / 8
 vehicles per road, x the three controllers x 30 held-out seeds, 40 s episodes; ``--quick``:
 ``fig_objective_quick.toml``, 2 seeds of the four densities from 20 veh/km; resumable) into ``--out``, then writes
-there:
-- ``objective_runs.csv``: per run (controller, density, seed): the derived per-vehicle metrics below;
-- ``objective_table.csv``: per controller, density and metric: n, mean, std, 95% t-CI over seeds;
-- ``objective_paired.csv``: paired RL - CACC-TP differences (both policies) over the shared seeds, per density and
-  metric;
-- ``objective_rates.csv``: per controller and density, the rates pooled over all merging vehicles of all seeds;
-- ``fig_objective.png``: the objective per vehicle and its shares, the total objective per episode (the paper
-  plots the total), fuel and CO2 (mean, 95% t-CI over seeds), success and
-  collision rate (pooled over vehicles, Wilson 95%) against the number of merging vehicles.
-Per-run metrics: ``objective_per_vehicle`` = objective_total / n_merging_vehicles, and the same for its shares
-``accel_sq`` (energy, sum a^2), ``abs_jerk`` (comfort, sum |da/dt|), ``abs_yaw_rate`` (comfort, sum |dPhi/dt|),
-all over the ramp vehicles inside the merging area; ``objective_per_episode`` = objective_total;
-``fuel_g_per_vehicle`` and ``co2_g_per_vehicle`` = SUMO's
-HBEFA fuel and CO2 of the whole run (all vehicles, main road included) / n_vehicles; ``success_rate``,
-``collision_rate``, ``road_edge_rate``, ``timeout_rate`` = merge outcomes / n_merging_vehicles.
+the tables and PNG of :mod:`rampmerge.campaigns.objective_figure` there.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
-from figlib import COLORS, CONTROLLERS, LABELS, read_runs, run_figure_sweep, sweep_figure_parser
+from rampmerge.campaigns import objective_figure as figure
+from rampmerge.campaigns.figure_sweep import sweep_argv, sweep_file
+from rampmerge.campaigns.rl_figures import read_runs, sweep_figure_parser
+from rampmerge.cli import main as rampmerge_main
+from rampmerge.figures import FigureError, fail
 
-from rampmerge.figures import FigureError, fail, pyplot, save_png
-from rampmerge.sim.outputs import write_csv
-from rampmerge.stats import describe, wilson
-from rampmerge.sweep.paired import paired_differences
-
-DENSITY = "traffic.density_max_veh_per_km"
-CELL = ["controller", DENSITY]
-PER_MERGING = {
-    "objective_per_vehicle": "objective_total",
-    "accel_sq_per_vehicle": "objective_sum_accel_sq",
-    "abs_jerk_per_vehicle": "objective_sum_abs_jerk",
-    "abs_yaw_rate_per_vehicle": "objective_sum_abs_yaw_rate",
-    "success_rate": "merge_successes",
-    "collision_rate": "merge_hard_collisions",
-    "road_edge_rate": "merge_road_edge_violations",
-    "timeout_rate": "merge_timeouts",
-}
-PER_VEHICLE = {"fuel_g_per_vehicle": "fuel_g", "co2_g_per_vehicle": "co2_g"}
-OUTCOMES = {"merge_successes": "success", "merge_hard_collisions": "collision",
-            "merge_road_edge_violations": "road_edge", "merge_timeouts": "timeout"}  # fmt: skip
-METRICS = ["n_merging_vehicles", "objective_per_episode", *PER_MERGING, *PER_VEHICLE]
-REQUIRED = ["seed", "merge.controller", DENSITY, "n_vehicles", "n_merging_vehicles", *PER_MERGING.values(),
-            *PER_VEHICLE.values()]  # fmt: skip
-
-
-def per_run(runs: pd.DataFrame) -> pd.DataFrame:
-    """One row per run: controller, density, seed, and the per-vehicle metrics (NaN for a run without vehicles)."""
-    missing = [c for c in REQUIRED if c not in runs.columns]
-    if missing:
-        raise FigureError(f"runs.csv lacks column {missing[0]!r}; allowed: runs of experiments/fig_objective*.toml")
-    out = pd.DataFrame({"controller": runs["merge.controller"], DENSITY: runs[DENSITY], "seed": runs["seed"]})
-    out["n_vehicles"] = runs["n_vehicles"]
-    out["n_merging_vehicles"] = runs["n_merging_vehicles"]
-    out["objective_per_episode"] = runs["objective_total"]
-    merging = runs["n_merging_vehicles"].where(runs["n_merging_vehicles"] > 0)
-    vehicles = runs["n_vehicles"].where(runs["n_vehicles"] > 0)
-    for name, column in PER_MERGING.items():
-        out[name] = runs[column] / merging
-    for name, column in PER_VEHICLE.items():
-        out[name] = runs[column] / vehicles
-    return out.sort_values([*CELL, "seed"], key=_controller_key).reset_index(drop=True)
-
-
-def _controller_key(col: pd.Series) -> pd.Series:
-    return col.map({c: i for i, c in enumerate(CONTROLLERS)}) if col.name == "controller" else col
-
-
-def cell_table(derived: pd.DataFrame) -> pd.DataFrame:
-    rows = []
-    for key, group in derived.groupby(CELL, sort=False):
-        for metric in METRICS:
-            stats = describe(group[metric].dropna().astype(float).tolist())
-            rows.append({**dict(zip(CELL, key, strict=True)), "metric": metric, **stats})
-    return pd.DataFrame(rows)
-
-
-def pooled_rates(runs: pd.DataFrame) -> pd.DataFrame:
-    """Outcome counts over all merging vehicles of all seeds, with the pooled rate and its Wilson 95% interval."""
-    rows = []
-    for (controller, density), g in runs.groupby(["merge.controller", DENSITY], sort=True):
-        n = int(g["n_merging_vehicles"].sum())
-        row = {"controller": controller, DENSITY: density, "seeds": len(g), "merging_vehicles": n}
-        for column, name in OUTCOMES.items():
-            k = int(g[column].sum())
-            low, high = wilson(k, n)
-            row.update({name: k, f"{name}_rate": k / n if n else math.nan, f"{name}_low": low, f"{name}_high": high})
-        rows.append(row)
-    return pd.DataFrame(rows).sort_values(["controller", DENSITY], key=_controller_key).reset_index(drop=True)
-
-
-def plot(table: pd.DataFrame, rates: pd.DataFrame, path: Path) -> None:
-    plt = pyplot()
-    panels = [
-        ("objective_per_vehicle", "objective J per merging vehicle"),
-        ("objective_per_episode", "objective J per episode (total)"),
-        ("accel_sq_per_vehicle", "energy share: sum a^2 [m^2/s^4]"),
-        ("abs_jerk_per_vehicle", "comfort share: sum |da/dt| [m/s^3]"),
-        ("abs_yaw_rate_per_vehicle", "comfort share: sum |dPhi/dt| [rad/s]"),
-        ("fuel_g_per_vehicle", "SUMO fuel per vehicle [g] (HBEFA)"),
-        ("co2_g_per_vehicle", "SUMO CO2 per vehicle [g] (HBEFA)"),
-        ("success", "merge success rate (pooled, Wilson 95%)"),
-        ("collision", "merge collision rate (SAT; pooled, Wilson 95%)"),
-    ]
-    offset = {"rl": -0.08, "rl-lateral": 0.0, "cacc-tp": 0.08}  # keep the controllers' error bars apart
-    fig, axes = plt.subplots(3, 3, figsize=(15, 11))
-    for ax, (metric, title) in zip(axes.flat, panels, strict=True):
-        for c in CONTROLLERS:
-            n_veh = table[(table["controller"] == c) & (table["metric"] == "n_merging_vehicles")].sort_values(DENSITY)
-            x = n_veh["mean"].to_numpy() + offset[c]
-            if metric in OUTCOMES.values():
-                r = rates[rates["controller"] == c].sort_values(DENSITY)
-                mean = r[f"{metric}_rate"].to_numpy()
-                # clip: the Wilson bound at k = 0 or k = n can sit an ulp inside the point estimate
-                yerr = np.clip([mean - r[f"{metric}_low"].to_numpy(), r[f"{metric}_high"].to_numpy() - mean], 0, None)
-            else:
-                t = table[(table["controller"] == c) & (table["metric"] == metric)].sort_values(DENSITY)
-                mean, yerr = t["mean"].to_numpy(), t["ci95_half_width"].fillna(0.0).to_numpy()
-            ax.errorbar(x, mean, yerr=yerr, marker="o", capsize=3, color=COLORS[c], label=LABELS[c])
-        ax.set_title(title, fontsize=10)
-        ax.set_xlabel("merging vehicles per episode")
-        ax.grid(alpha=0.3)
-    for ax in axes.flat[7:]:
-        ax.set_ylim(-0.05, 1.05)
-    seeds = int(table.loc[table["metric"] == "objective_per_vehicle", "n"].max())
-    axes.flat[0].legend(fontsize=8, title=f"mean, 95% CI over {seeds} seeds", title_fontsize=8)
-    fig.tight_layout()
-    save_png(fig, path)
+EXPERIMENTS = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = sweep_figure_parser(__doc__, "2 seeds instead of 10 (fig_objective_quick.toml)")
+    parser = sweep_figure_parser(__doc__, "2 seeds of four densities (fig_objective_quick.toml)")
     args = parser.parse_args(argv)
-    rc = run_figure_sweep(args, "fig_objective")
-    if rc not in (0, 1):
-        return rc
+    rc = 0
+    if not args.tables_only:
+        sweep = sweep_file(EXPERIMENTS, "fig_objective", args.quick)
+        rc = rampmerge_main(sweep_argv(sweep, args.out, args.jobs, args.quiet))
+        if rc not in (0, 1):
+            return rc
     try:
-        runs = read_runs(args.out)
-        derived = per_run(runs)
+        table = figure.write_figure(args.out, read_runs(args.out))
     except FigureError as exc:
         return fail(str(exc))
-    table = cell_table(derived)
-    paired = paired_differences(derived, "controller", "cacc-tp", ["rl", "rl-lateral"], [DENSITY], METRICS[1:])
-    rates = pooled_rates(runs)
-    write_csv(args.out / "objective_runs.csv", derived)
-    write_csv(args.out / "objective_table.csv", table)
-    write_csv(args.out / "objective_paired.csv", paired)
-    write_csv(args.out / "objective_rates.csv", rates)
-    plot(table, rates, args.out / "fig_objective.png")
-    show = ["objective_per_vehicle", "objective_per_episode", "fuel_g_per_vehicle", "success_rate", "collision_rate"]
-    compact = table[table["metric"].isin(show)].pivot_table(index=CELL, columns="metric", values="mean")
-    print(compact.round(3).to_string())
+    print(figure.compact_view(table).round(3).to_string())
     print(f"wrote {args.out}/objective_runs.csv, objective_table.csv, objective_paired.csv, objective_rates.csv, "
           "fig_objective.png")  # fmt: skip
     return rc

@@ -2,16 +2,8 @@
 
     python experiments/rl/fig_trajectories.py --out results/fig-trajectories [--quick] [--vehicle ramp.1]
 
-Runs ``experiments/fig_trajectories.toml`` (40 s episodes, the same held-out seed for every controller, so the
-same traffic at t = 0; resumable) into ``--out``, then writes there:
-- ``trajectories_takeover.csv``: every step of every taken-over merging vehicle between P and O (controller, seed,
-  vehicle, time, time since the handover at P, x, y, speed, heading, steering, control mode);
-- ``trajectory_vehicles.csv``: one row per merging vehicle: handover / release / first-violation times, outcome
-  (success, collision, road_edge, timeout), y at the last takeover step, min and max y;
-- ``fig_trajectories.png``: (a) one vehicle under each controller; (b) all merging vehicles under the full RL
-  policy; (c) under the lateral policy; (d) under CACC-TP.
-  A cross marks a vehicle's first Hard-C violation. y = 0 is the main-lane centre, y = -3.75 m the
-  acceleration-lane centre (the paper frame, rear axle).
+Runs ``experiments/fig_trajectories.toml`` (40 s episodes, the same held-out seed for every controller; resumable)
+into ``--out``, then writes the tables and PNG of :mod:`rampmerge.campaigns.trajectories_figure` there.
 ``--quick`` runs the same sweep (it is already a few seconds); it exists so that every figure has one.
 """
 
@@ -20,85 +12,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import pandas as pd
-from figlib import COLORS, CONTROLLERS, LABELS, read_runs, run_figure_sweep, sweep_figure_parser, takeover_rows
+from rampmerge.campaigns import trajectories_figure as figure
+from rampmerge.campaigns.figure_sweep import sweep_argv, sweep_file
+from rampmerge.campaigns.rl_figures import read_runs, sweep_figure_parser, takeover_rows
+from rampmerge.cli import main as rampmerge_main
+from rampmerge.figures import FigureError, fail
 
-from rampmerge.figures import FigureError, fail, pyplot, save_png
-from rampmerge.sim.outputs import write_csv
-
-LANE_WIDTH_M = 3.75
-TRAJECTORY_COLUMNS = [
-    "controller", "seed", "vehicle_id", "time_s", "t_since_handover_s", "x_m", "y_m", "speed_mps",
-    "heading_rad", "steering_rad", "control_mode",
-]  # fmt: skip
-
-
-def vehicle_table(takeover: pd.DataFrame, outcomes: pd.DataFrame) -> pd.DataFrame:
-    """Outcomes plus y at the last takeover step and the y range, per (controller, seed, vehicle)."""
-    keys = ["controller", "seed", "vehicle_id"]
-    last = takeover.sort_values("time_s").groupby(keys, sort=False).tail(1).set_index(keys)["y_m"]
-    stats = takeover.groupby(keys)["y_m"].agg(y_min_m="min", y_max_m="max")
-    table = outcomes.set_index(keys).join(last.rename("y_last_m")).join(stats).reset_index()
-    return table
-
-
-def pick_vehicle(outcomes: pd.DataFrame, seed: int, wanted: str | None) -> str:
-    """``wanted`` if every controller took it over on ``seed``, else the first vehicle they all took over."""
-    per = [set(outcomes.loc[(outcomes["controller"] == c) & (outcomes["seed"] == seed), "vehicle_id"])
-           for c in CONTROLLERS]  # fmt: skip
-    common = set.intersection(*per)
-    if wanted is not None:
-        if wanted not in common:
-            raise FigureError(
-                f"--vehicle: {wanted!r} was not taken over by every controller on seed {seed}; "
-                f"allowed: {', '.join(sorted(common)) or 'none'}"
-            )
-        return wanted
-    order = outcomes.loc[outcomes["vehicle_id"].isin(common), "vehicle_id"].drop_duplicates().tolist()
-    if not order:
-        raise FigureError(f"no merging vehicle was taken over by every controller on seed {seed}")
-    return order[0]
-
-
-def plot(takeover: pd.DataFrame, vehicles: pd.DataFrame, seed: int, vehicle: str, path: Path) -> None:
-    plt = pyplot()
-    fig, axes = plt.subplots(1, 1 + len(CONTROLLERS), figsize=(5 * (1 + len(CONTROLLERS)), 4.2), sharey=True)
-    ep = takeover[takeover["seed"] == seed]
-    viol = vehicles[(vehicles["seed"] == seed) & vehicles["violation"].fillna("").astype(bool)]
-
-    def draw(ax, rows: pd.DataFrame, colors, label: str | None) -> None:
-        """One line per vehicle of ``rows`` (colour ``colors(i)``), a cross at its first violation."""
-        for i, (vid, g) in enumerate(rows.groupby("vehicle_id", sort=False)):
-            ax.plot(g["time_s"], g["y_m"], color=colors(i), lw=1.2, label=label if i == 0 else None)
-            v = viol[(viol["vehicle_id"] == vid) & (viol["controller"] == g["controller"].iloc[0])]
-            for t in v["violation_s"]:
-                y = g.loc[(g["time_s"] - t).abs().idxmin(), "y_m"]
-                ax.plot([t], [y], "x", color="black", ms=7, mew=1.8)
-
-    ax = axes[0]
-    for c in CONTROLLERS:
-        row = vehicles[(vehicles["controller"] == c) & (vehicles["seed"] == seed) & (vehicles["vehicle_id"] == vehicle)]
-        outcome = row["outcome"].iloc[0] if len(row) else "?"
-        rows = ep[(ep["controller"] == c) & (ep["vehicle_id"] == vehicle)]
-        draw(ax, rows, lambda _i, c=c: COLORS[c], f"{LABELS[c]}: {outcome}")
-    ax.set_title(f"(a) {vehicle}, seed {seed}", fontsize=10)
-    for ax, c, tag in zip(axes[1:], CONTROLLERS, "bcd", strict=True):
-        rows = ep[ep["controller"] == c]
-        n = rows["vehicle_id"].nunique()
-        ok = int((vehicles[(vehicles["controller"] == c) & (vehicles["seed"] == seed)]["outcome"] == "success").sum())
-        draw(ax, rows, plt.get_cmap("viridis", max(n, 2)), None)
-        ax.set_title(f"({tag}) all merging vehicles, {LABELS[c]}: {ok}/{n} succeed", fontsize=10)
-    for ax in axes:
-        ax.axhline(0.0, color="grey", lw=0.8, ls="--")
-        ax.axhline(-LANE_WIDTH_M, color="grey", lw=0.8, ls="--")
-        ax.axhline(-LANE_WIDTH_M / 2, color="grey", lw=0.8, ls=":")
-        ax.set_xlabel("time [s]")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("y [m] (0: main-lane centre, -3.75: acceleration lane)")
-    axes[0].plot([], [], "x", color="black", label="first Hard-C violation")
-    axes[0].legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
-    save_png(fig, path)
+EXPERIMENTS = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -108,22 +28,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--seed", type=int, help="episode seed of the panels (default: the sweep's first seed)")
     args = parser.parse_args(argv)
-    rc = run_figure_sweep(args, "fig_trajectories")
-    if rc not in (0, 1):
-        return rc
+    rc = 0
+    if not args.tables_only:
+        sweep = sweep_file(EXPERIMENTS, "fig_trajectories", args.quick)
+        rc = rampmerge_main(sweep_argv(sweep, args.out, args.jobs, args.quiet))
+        if rc not in (0, 1):
+            return rc
     try:
         runs = read_runs(args.out)
-        seed = int(runs["seed"].iloc[0]) if args.seed is None else args.seed
-        if seed not in set(runs["seed"]):
-            raise FigureError(f"--seed: {seed} is not a seed of the sweep; allowed: {sorted(set(runs['seed']))}")
+        seed = figure.choose_seed(runs, args.seed)
         takeover, outcomes = takeover_rows(args.out, runs)
-        vehicle = pick_vehicle(outcomes, seed, args.vehicle)
+        vehicle = figure.pick_vehicle(outcomes, seed, args.vehicle)
     except FigureError as exc:
         return fail(str(exc))
-    vehicles = vehicle_table(takeover, outcomes)
-    write_csv(args.out / "trajectories_takeover.csv", takeover[TRAJECTORY_COLUMNS])
-    write_csv(args.out / "trajectory_vehicles.csv", vehicles)
-    plot(takeover, vehicles, seed, vehicle, args.out / "fig_trajectories.png")
+    vehicles = figure.write_figure(args.out, takeover, outcomes, seed, vehicle)
     print(vehicles.groupby("controller")["outcome"].value_counts().unstack(fill_value=0).to_string())
     print(f"wrote {args.out}/trajectories_takeover.csv, trajectory_vehicles.csv, fig_trajectories.png")
     return rc

@@ -1,17 +1,27 @@
-"""experiments/rl/eval_table.py: the V2X rows' paired cost against ground truth, by hand, and its bad input."""
+"""The evaluation table (rampmerge.campaigns.eval_table, experiments/rl/eval_table.py): the V2X rows' paired cost
+against ground truth, by hand, and its bad input."""
 
 from __future__ import annotations
 
 import math
-import sys
+import runpy
+import types
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments" / "rl"))
+from rampmerge.campaigns import eval_table
+from rampmerge.campaigns.conditions import belief_config
+from rampmerge.campaigns.evaluation import per_seed
+from rampmerge.errors import RampmergeError
 
-import eval_table
+SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "rl" / "eval_table.py"
+
+
+def _script():
+    """The script's globals, run from its file (it is not on the import path; ``main`` is not run)."""
+    return types.SimpleNamespace(**runpy.run_path(str(SCRIPT)))
 
 
 def _seeds(successes: list[int], vehicles: list[int], objective: list[float]) -> pd.DataFrame:
@@ -20,7 +30,7 @@ def _seeds(successes: list[int], vehicles: list[int], objective: list[float]) ->
         {"seed": i, "success": s, "merging_vehicles": n, "objective_total": o, **peaks}
         for i, (s, n, o) in enumerate(zip(successes, vehicles, objective, strict=True))
     ]
-    return eval_table.per_seed(rows)
+    return per_seed(rows)
 
 
 def test_v2x_row_carries_the_paired_cost_against_ground_truth():
@@ -37,15 +47,15 @@ def test_v2x_row_carries_the_paired_cost_against_ground_truth():
 
 
 def test_belief_conditions_configure_the_sidelink():
-    cfg = eval_table.belief_config("v2x-standard")
+    cfg = belief_config("v2x-standard")
     assert (cfg.beliefs.mode, cfg.beliefs.interferers, cfg.v2x.mac.scheme) == ("v2x", 20, "standard")
     assert cfg.sim.safety_net is False  # ground truth never caps a command
-    assert eval_table.belief_config("truth").beliefs.mode == "perfect"
+    assert belief_config("truth").beliefs.mode == "perfect"
 
 
 @pytest.mark.parametrize("value", ["v2x-magic", "truth,truth"])
 def test_bad_beliefs_is_one_line_and_exit_2(value, capsys, tmp_path):
-    assert eval_table.main(["--beliefs", value, "--out", str(tmp_path / "x"), "--quick"]) == 2
+    assert _script().main(["--beliefs", value, "--out", str(tmp_path / "x"), "--quick"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--beliefs" in err
     assert not (tmp_path / "x").exists()
@@ -57,7 +67,7 @@ def test_bad_lateral_policy_is_one_line_and_exit_2(content, capsys, tmp_path):
     if content is not None:
         policy.write_bytes(content)
     argv = ["--lateral-policy", str(policy), "--out", str(tmp_path / "x"), "--quick"]
-    assert eval_table.main(argv) == 2
+    assert _script().main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: --lateral-policy: ")
     assert not (tmp_path / "x").exists()
@@ -69,15 +79,15 @@ def test_lateral_policy_replaces_the_lateral_rows_policy(monkeypatch, tmp_path):
 
     def fake_config(beliefs, controller, policy, _density, shield):
         seen.append(policy)
-        raise eval_table.RampmergeError("stop here")
+        raise RampmergeError("stop here")
 
     import rampmerge.sim.evaluate as evaluate
 
     monkeypatch.setattr(evaluate, "evaluation_config", fake_config)
     other = Path(__file__).resolve().parents[2] / "models" / "ppo_merge_lateral_extended.npz"
     argv = ["--lateral-policy", str(other), "--only", "rl-full,rl-lateral", "--out", str(tmp_path / "x"), "--quick"]
-    assert eval_table.main(argv) == 2
+    assert _script().main(argv) == 2
     assert seen == [eval_table.FULL_POLICY]
     argv[3] = "rl-lateral"
-    assert eval_table.main(argv) == 2
+    assert _script().main(argv) == 2
     assert seen[-1] == str(other)

@@ -1,20 +1,28 @@
-"""experiments/rl/train_seeds.py: an ablation differs from its base in the named keys only, the pick follows the
-stated rule, and the training and ablation columns are computed as stated (hand-made cases)."""
+"""The training-seeds campaign (rampmerge.campaigns.train_seeds, experiments/rl/train_seeds.py): an ablation
+differs from its base in the named keys only, the pick follows the stated rule, and the training and ablation
+columns are computed as stated (hand-made cases)."""
 
 from __future__ import annotations
 
 import math
-import sys
+import runpy
+import types
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments" / "rl"))
+from rampmerge.campaigns import train_seeds
+from rampmerge.campaigns.evaluation import per_seed
+from rampmerge.campaigns.training import train_all
 
-import train_seeds
-from eval_table import per_seed
+SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "rl" / "train_seeds.py"
+
+
+def _script():
+    """The script's globals, run from its file (it is not on the import path; ``main`` is not run)."""
+    return types.SimpleNamespace(**runpy.run_path(str(SCRIPT)))
 
 
 def _flatten(mapping: dict, prefix: str = "") -> dict:
@@ -207,7 +215,7 @@ def test_same_arrays_is_bit_for_bit(tmp_path):
 )
 def test_bad_arguments_are_one_line_and_write_nothing(tmp_path, capsys, argv, field):
     out = tmp_path / "out"
-    assert train_seeds.main([*argv, "--out", str(out)]) == 2
+    assert _script().main([*argv, "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"error: {field}: ")
     assert not out.exists()
@@ -219,14 +227,8 @@ def test_ablations_train_on_their_own_seeds(monkeypatch, tmp_path):
 
     pytest.importorskip("torch")
     monkeypatch.setattr(train_sumo, "train_from_config", lambda cfg, folder: trained.append(folder) or folder)
-    args = type("Args", (), {})()
-    args.variants, args.train_seeds, args.ablation_seeds, args.quick = (
-        ["lateral", "lateral-no-level-start"],
-        [0, 1, 2],
-        [0],
-        True,
-    )
-    train_seeds.train_all(args, tmp_path)
+    campaign = train_seeds.TrainSeeds(tmp_path, ("lateral", "lateral-no-level-start"), (0, 1, 2), (0,), quick=True)
+    train_all(campaign.trainings())
     assert [f.relative_to(tmp_path).as_posix() for f in trained] == [
         "lateral/seed_0", "lateral-no-level-start/seed_0", "lateral/seed_1", "lateral/seed_2"
     ]  # fmt: skip

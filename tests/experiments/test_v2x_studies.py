@@ -1,27 +1,22 @@
-"""The ESB-SPS study scripts (experiments/v2x/fig_platform.py, fig_esb_regimes.py): their sweeps cover what the
-issue asks for, and their reductions compute paired differences and signs as stated (hand-made runs tables)."""
+"""The ESB-SPS studies (rampmerge.campaigns.platform_figure, esb_regimes_figure; the scripts experiments/v2x/
+fig_platform.py, fig_esb_regimes.py): their sweeps cover the planned cells, and their reductions compute paired
+differences and signs as stated (hand-made runs tables)."""
 
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import pandas as pd
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments" / "v2x"))
-
-import fig_esb_regimes
-import fig_platform
-import v2x_figlib
-
+from rampmerge.campaigns import esb_regimes_figure, platform_figure, v2x_study
+from rampmerge.sweep.paired import paired_differences
 from rampmerge.sweep.spec import parse_sweep, plan_runs
 from rampmerge.v2x.profiles import SWITCH_NAMES
 
 
 def test_platform_cases_are_default_each_switch_profile_and_all_but_one():
-    cases = fig_platform.cases("all")
+    cases = platform_figure.cases("all")
     assert cases["default"] == [] and cases["profile"] == list(SWITCH_NAMES)
     assert [c for c in cases if c.startswith("add:")] == [f"add:{n}" for n in SWITCH_NAMES]
     for n in SWITCH_NAMES:
@@ -33,14 +28,18 @@ def test_platform_cases_are_default_each_switch_profile_and_all_but_one():
 @pytest.mark.parametrize("quick", [False, True])
 def test_every_study_sweep_plans_distinct_valid_runs(quick):
     """Each generated sweep passes the sweep's own checks (unknown keys, bad values, duplicate cells refused)."""
-    p_reg = fig_esb_regimes.QUICK if quick else fig_esb_regimes.FULL
-    p_plat = fig_platform.QUICK if quick else fig_platform.FULL
-    specs = {**fig_esb_regimes.specs(p_reg), "switches": fig_platform.spec(p_plat),
-             "choices": fig_platform.choices_spec(p_plat), "released": fig_platform.released_spec(p_plat)}  # fmt: skip
+    p_reg = esb_regimes_figure.QUICK if quick else esb_regimes_figure.FULL
+    p_plat = platform_figure.QUICK if quick else platform_figure.FULL
+    specs = {
+        **esb_regimes_figure.specs(p_reg),
+        "switches": platform_figure.spec(p_plat),
+        "choices": platform_figure.choices_spec(p_plat),
+        "released": platform_figure.released_spec(p_plat),
+    }
     for name, data in specs.items():
         plans = plan_runs(parse_sweep(data, name))
         assert len({p.run_id for p in plans}) == len(plans), name
-    full = fig_esb_regimes.specs(fig_esb_regimes.FULL)
+    full = esb_regimes_figure.specs(esb_regimes_figure.FULL)
     assert full["threshold"]["grid"]["v2x.mac.rsrp_threshold_dbm"] == [-110.0, -105.0, -100.0, -95.0, -90.0]
     assert full["threshold"]["grid"]["interferers"] == [0, 20, 40, 60]
     assert full["layout"]["grid"]["v2x.mac.subchannels"] == [2, 3, 4, 5]
@@ -51,7 +50,7 @@ def _runs(cells: list[dict], values: dict[tuple, list[float]]) -> pd.DataFrame:
     """A runs table: for each cell and scheme, one row per seed with the given AOR values."""
     rows = []
     for cell in cells:
-        for scheme in v2x_figlib.SCHEMES:
+        for scheme in v2x_study.SCHEMES:
             for seed, v in enumerate(values[(json.dumps(cell, sort_keys=True), scheme)]):
                 rows.append({**cell, "v2x.mac.scheme": scheme, "seed": seed, "aor_80ms_100m": v,
                              "peor_2m_100m": v / 2})  # fmt: skip
@@ -72,22 +71,25 @@ def test_paired_reduction_and_sign_by_hand(tmp_path):
     folder = tmp_path / "sweep"
     folder.mkdir()
     _runs(cells, values).to_csv(folder / "runs.csv", index=False)
-    table = v2x_figlib.paired(v2x_figlib.read_runs(folder), ["interferers"])
+    runs = v2x_study.read_runs(folder)
+    metrics = v2x_study.paired_metrics(runs)
+    table = paired_differences(runs, "scheme", "standard", v2x_study.READINGS, ["interferers"], metrics)
+    table = table.rename(columns={"treatment": "reading"})
     aor = table[table["metric"] == "aor_80ms_100m"].set_index(["reading", "interferers"])
     assert aor.loc[("enhanced", 0), "mean"] == pytest.approx(-0.07 / 3)
     assert aor.loc[("enhanced", 40), "mean"] == pytest.approx(0.37 / 3)
     assert aor.loc[("enhanced-resource", 40), "mean"] == pytest.approx(0.0, abs=1e-12)
-    signs = {k: v2x_figlib.significant(r) for k, r in aor.iterrows()}
+    signs = {k: v2x_study.significant(r) for k, r in aor.iterrows()}
     assert signs == {("enhanced", 0): "-", ("enhanced", 40): "+", ("enhanced-resource", 0): "0",
                      ("enhanced-resource", 40): "0"}  # fmt: skip
-    v2x_figlib.write_table(table, tmp_path / "t.csv")
+    v2x_study.write_table(table, tmp_path / "t.csv")
     assert (tmp_path / "t.csv").read_text().splitlines()[0].endswith(",sign")
 
 
 def test_platform_case_labels_are_read_back_from_the_runs_table():
-    labels = fig_platform.cases("quick")
+    labels = platform_figure.cases("quick")
     runs = pd.DataFrame({"v2x.switches": [json.dumps(sw) for sw in labels.values()]})
-    assert fig_platform._case_of_runs(runs, labels) == list(labels)
+    assert platform_figure._case_of_runs(runs, labels) == list(labels)
 
 
 def test_lines_cells_are_named_by_the_factor_they_change():
@@ -95,11 +97,11 @@ def test_lines_cells_are_named_by_the_factor_they_change():
     from rampmerge.v2x.scenarios import MergeScenarioConfig
 
     paper = MergeScenarioConfig()
-    assert (paper.density_min_veh_per_km, paper.density_max_veh_per_km) == fig_esb_regimes.PAPER_DENSITY
+    assert (paper.density_min_veh_per_km, paper.density_max_veh_per_km) == esb_regimes_figure.PAPER_DENSITY
     nan = float("nan")
     common = {"scenario.density_min_veh_per_km": 28.0, "scenario.density_max_veh_per_km": 35.0,
               "scenario.interferer_box_m": nan, "v2x.channel.environment_height_m": 1.0}  # fmt: skip
-    name = fig_esb_regimes._line_name
+    name = esb_regimes_figure._line_name
     assert name(common) == "paper"
     assert name({**common, "v2x.channel.environment_height_m": 0.0}) == "h_E 0 m"
     assert name({**common, "scenario.interferer_box_m": "[-575.0, -175.0, -55.0, 5.0]"}) == "authors' box"
@@ -108,9 +110,9 @@ def test_lines_cells_are_named_by_the_factor_they_change():
 
 
 def test_released_selection_study_differs_only_in_the_selection_switches():
-    spec = fig_platform.released_spec(fig_platform.FULL)
+    spec = platform_figure.released_spec(platform_figure.FULL)
     released, stock = (set(c["v2x.switches"]) for c in spec["cases"])
     assert released == set(SWITCH_NAMES)
-    assert released - stock == set(fig_platform.mac_selection_switches())
+    assert released - stock == set(platform_figure.mac_selection_switches())
     assert {"no-step-5", "last-period-sensing", "counter-expiry"} <= released - stock
     assert "sinr-x4" in stock and "truth-neighbours" in stock

@@ -1,22 +1,29 @@
-"""experiments/rl/v2x_training.py: the twins differ in their beliefs only, and the twin table's paired differences
-and cost ratios are computed as stated (hand-made results)."""
+"""The twin campaign (rampmerge.campaigns.v2x_training, experiments/rl/v2x_training.py): the twins differ in
+their beliefs only, and the twin table's paired differences and cost ratios are computed as stated (hand-made
+results)."""
 
 from __future__ import annotations
 
-import sys
+import runpy
+import types
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 pytest.importorskip("torch")
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments" / "rl"))
 
-import v2x_training
-
+from rampmerge.campaigns import v2x_training
 from rampmerge.config_io import from_mapping
-from rampmerge.rl.belief_mixture import PAPER_MIXTURE
+from rampmerge.envs.belief_mixture import PAPER_MIXTURE
 from rampmerge.rl.train_sumo import TrainConfig
+
+SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "rl" / "v2x_training.py"
+
+
+def _script():
+    """The script's globals, run from its file (it is not on the import path; ``main`` is not run)."""
+    return types.SimpleNamespace(**runpy.run_path(str(SCRIPT)))
 
 
 @pytest.mark.parametrize("kind", list(v2x_training.KINDS))
@@ -84,7 +91,7 @@ def test_twin_rows_pair_by_evaluation_seed_and_pool_the_training_seeds():
     ],
 )
 def test_bad_arguments_are_one_line_and_exit_2(argv, field, tmp_path, capsys):
-    assert v2x_training.main([*argv, "--out", str(tmp_path / "out")]) == 2
+    assert _script().main([*argv, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and field in err
     assert not (tmp_path / "out").exists()

@@ -1,16 +1,16 @@
-"""Shared helpers of the ESB-SPS study scripts (fig_esb_regimes, fig_platform).
+"""What the ESB-SPS study figures (fig-platform, fig-esb-regimes) share: the figures of merit, the sweep each
+study writes, and the paired table it reduces its runs to.
 
-Not a package module: the scripts import it as a sibling (``sys.path[0]`` is their folder). Each study writes the
-sweep it runs into its output folder as TOML (the record of what ran, resumable with ``rampmerge sweep``), runs it
-in this process (the runs are spawned workers), and reduces the runs to paired differences enhanced - standard per
-cell: every cell runs the same seeds, and runs with the same seed and interferers share scenario and engine seed
-(common random numbers), so the difference per seed removes the variance the schemes share.
+A study writes the sweep it runs into its output folder as TOML (the record of what ran, resumable with
+``rampmerge sweep``), the script runs it, and the runs are reduced to paired differences enhanced - standard per
+cell with :func:`rampmerge.sweep.paired.paired_differences`: every cell runs the same seeds, and runs with the same
+seed and interferers share scenario and engine seed (common random numbers), so the difference per seed removes
+the variance the schemes share.
 """
 
 from __future__ import annotations
 
-import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -18,11 +18,10 @@ import pandas as pd
 import tomli_w
 
 from rampmerge.atomic import write_text_atomic
-from rampmerge.sweep.paired import paired_differences
 
 METRICS: tuple[str, ...] = ("aor_80ms_100m", "peor_2m_100m")
-"""The study's two figures of merit: AOR(80 ms, 100 m) and PEOR(2 m, 100 m) (the issue's AOR; PEOR at the paper's
-2 m, the value docs/v2x.md reports)."""
+"""The studies' two figures of merit: AOR(80 ms, 100 m) and PEOR(2 m, 100 m) (PEOR at the paper's 2 m, the value
+docs/v2x.md reports)."""
 MECHANISM: tuple[str, ...] = (
     "pdr_100m",
     "loss_hd_100m",
@@ -56,20 +55,11 @@ def v2x_merge_sweep(
     return spec
 
 
-def run_study(name: str, spec: Mapping[str, Any], out: Path, jobs: int | None, quiet: bool) -> tuple[int, Path]:
-    """Write ``spec`` as ``OUT/NAME.toml`` and run it into ``OUT/NAME/`` (resumable: finished runs are skipped).
-    Returns (exit code, the sweep folder)."""
-    from rampmerge.cli import main as rampmerge_main
-
+def write_study(name: str, spec: Mapping[str, Any], out: Path) -> tuple[Path, Path]:
+    """Write ``spec`` as ``OUT/NAME.toml``; returns (that file, ``OUT/NAME/``, the folder to run it into)."""
     toml_path = out / f"{name}.toml"
     write_text_atomic(toml_path, tomli_w.dumps(dict(spec)))
-    folder = out / name
-    argv = ["sweep", str(toml_path), "--out", str(folder)]
-    if quiet or not sys.stderr.isatty():
-        argv.append("--quiet")
-    if jobs is not None:
-        argv += ["--jobs", str(jobs)]
-    return rampmerge_main(argv), folder
+    return toml_path, out / name
 
 
 def read_runs(folder: Path) -> pd.DataFrame:
@@ -78,20 +68,9 @@ def read_runs(folder: Path) -> pd.DataFrame:
     return pd.read_csv(folder / "runs.csv").rename(columns={"v2x.mac.scheme": "scheme"}).copy()
 
 
-def paired(
-    runs: pd.DataFrame,
-    cell_keys: Sequence[str],
-    readings: Sequence[str] = READINGS,
-    factor: str = "scheme",
-    reference: str = "standard",
-    label: str = "reading",
-) -> pd.DataFrame:
-    """Paired level - ``reference`` of ``factor`` per cell and metric (t-interval over seeds), the figures of merit
-    and the mechanism columns the runs carry, in a stable row order; the level column is named ``label``."""
-    present = [r for r in readings if r in set(runs[factor])]
-    metrics = [m for m in (*METRICS, *MECHANISM) if m in runs.columns]
-    table = paired_differences(runs, factor, reference, present, list(cell_keys), metrics)
-    return table.rename(columns={"treatment": label})
+def paired_metrics(runs: pd.DataFrame) -> list[str]:
+    """The figures of merit and the mechanism columns that ``runs`` carries, in a stable order."""
+    return [m for m in (*METRICS, *MECHANISM) if m in runs.columns]
 
 
 def significant(row: Mapping[str, Any]) -> str:

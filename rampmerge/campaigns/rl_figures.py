@@ -1,9 +1,6 @@
-"""Shared helpers of the RL figure scripts (fig_trajectories, fig_angles, fig_objective, fig_training).
-
-Not a package module: the scripts import it as a sibling (``sys.path[0]`` is their folder). It holds what only
-these four scripts share: running a sweep into the ``--out`` folder, reading its runs and their trajectories, and
-the per-vehicle outcome of a merging vehicle. What every figure script shares (parser, error line, headless
-pyplot, atomic PNG) is in :mod:`rampmerge.figures`, which says why it lives in the package.
+"""What the RL figures (fig-trajectories, fig-angles, fig-objective, fig-training) share: the merge controllers
+they compare, their labels and colours, the options of a sweep-backed figure script, reading a sweep's runs and
+their trajectories, and the per-vehicle outcome of a merging vehicle.
 """
 
 from __future__ import annotations
@@ -15,8 +12,6 @@ import pandas as pd
 
 from rampmerge.figures import FigureError, figure_parser
 
-REPO = Path(__file__).resolve().parents[2]
-EXPERIMENTS = REPO / "experiments"
 CONTROLLERS = ("rl", "rl-lateral", "cacc-tp")
 """Merge controllers compared in the figures, in plotting order: the full (a, delta) policy, the lateral policy
 (``merge.controller = "rl"`` with the lateral policy file), CACC-TP."""
@@ -28,25 +23,6 @@ TAKEOVER_MODES = ("rl", "cacc-tp")
 """``control_mode`` values of trajectories.csv while a merge controller drives (P -> O)."""
 
 
-def sweep_file(name: str, quick: bool) -> Path:
-    """``experiments/<name>.toml`` or, with ``quick``, ``experiments/<name>_quick.toml`` when that exists."""
-    quick_path = EXPERIMENTS / f"{name}_quick.toml"
-    return quick_path if quick and quick_path.is_file() else EXPERIMENTS / f"{name}.toml"
-
-
-def run_sweep(path: Path, out: Path, jobs: int | None, quiet: bool) -> int:
-    """``rampmerge sweep PATH --out OUT``, in this process (the runs are spawned workers). Resumable: finished
-    runs are skipped, so a rerun only redoes the tables. Returns the sweep's exit code (0, 1, 2 or 130)."""
-    from rampmerge.cli import main as rampmerge_main
-
-    argv = ["sweep", str(path), "--out", str(out)]
-    if jobs is not None:
-        argv += ["--jobs", str(jobs)]
-    if quiet:
-        argv.append("--quiet")
-    return rampmerge_main(argv)
-
-
 def sweep_figure_parser(doc: str, quick_help: str) -> argparse.ArgumentParser:
     """The options every sweep-backed figure script shares (--out, --quick, --jobs, --tables-only, --quiet)."""
     parser = figure_parser(doc)
@@ -56,13 +32,6 @@ def sweep_figure_parser(doc: str, quick_help: str) -> argparse.ArgumentParser:
     parser.add_argument("--tables-only", action="store_true", help="skip the sweep, only rebuild tables and PNG")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
-
-
-def run_figure_sweep(args: argparse.Namespace, name: str) -> int:
-    """Run the figure's sweep (unless --tables-only); the sweep's exit code (0 or 1 lets the tables follow)."""
-    if args.tables_only:
-        return 0
-    return run_sweep(sweep_file(name, args.quick), args.out, args.jobs, args.quiet)
 
 
 def label_controllers(runs: pd.DataFrame) -> pd.DataFrame:
@@ -100,7 +69,7 @@ def vehicle_outcomes(events: pd.DataFrame, trajectory: pd.DataFrame) -> pd.DataF
     """One row per taken-over merging vehicle: ``vehicle_id``, ``handover_s`` (at P), ``release_s`` (at O, NaN
     when never released), ``violation_s`` and ``violation`` (first Hard-C violation, ``collision`` or
     ``road_edge``), and ``outcome``: the violation, else ``success`` when released at O, else ``timeout``.
-    The same rule as ``rampmerge.control.takeover`` (a vehicle that violated Hard-C is a failure even if it
+    The same rule as ``rampmerge.sim.referee`` (a vehicle that violated Hard-C is a failure even if it
     reaches O)."""
     taken = trajectory[trajectory["control_mode"].isin(TAKEOVER_MODES)]
     rows = []
