@@ -45,23 +45,24 @@ demo: $(STAMP)  ## one headless ramp-merge episode on the embedded defaults -> r
 test: $(STAMP)  ## the whole test suite
 	$(BIN)/python -m pytest -q
 
-lint: $(STAMP)  ## ruff check + ruff format --check + the import layers (import-linter, docs/architecture.md)
+lint: $(STAMP)  ## ruff check + ruff format --check + the import layers (import-linter, docs/architecture.md) + duplicate code (pylint R0801) + the docs and module-size checks
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/lint-imports
+	$(BIN)/pylint rampmerge experiments
+	$(BIN)/python -m pytest -q tests/test_module_size.py tests/test_docs_present.py tests/test_reference_targets.py
 
-format: $(STAMP)
+format: $(STAMP)  ## ruff format + ruff check --fix over the tree
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
 
 nets: $(STAMP)  ## sumo_nets/ramp.{nod,edg,con,net}.xml from the default geometry
 	$(BIN)/rampmerge nets --out sumo_nets --name ramp
 
-bench: $(STAMP)  ## loop vs bare SUMO, the V2X MAC speed, evaluate on the sweep executor vs the old pool, training on V2X vs ground truth, env workers on Ray vs local, shielded vs unshielded evaluation episodes, the CPU-independent maths vs numpy/BLAS and the loop before it
+bench: $(STAMP)  ## loop vs bare SUMO, the V2X MAC speed, evaluate on the sweep executor vs a plain process pool, training on V2X vs ground truth, env workers on Ray vs local, shielded vs unshielded evaluation episodes, the CPU-independent maths vs numpy/BLAS and a worktree without it
 	$(BIN)/python experiments/bench/bench_loop.py --coupled $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_v2x.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_evaluate.py $(if $(QUICK),--quick)
-	$(BIN)/python experiments/bench/bench_train.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_v2x_training.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_ray.py $(if $(QUICK),--quick)
 	$(BIN)/python experiments/bench/bench_shield.py $(if $(QUICK),--quick)
@@ -105,14 +106,14 @@ eval-table: $(STAMP)  ## every merge controller (CACC-TP, sumo-lc, full and late
 eval-table-v2x: $(STAMP)  ## the evaluation table under ground truth and V2X beliefs (ESB-SPS and SB-SPS, 20 interferers, net off), 300 seeds from 7 000 000 -> results/eval-table-v2x/ (QUICK=1: 2 seeds)
 	$(BIN)/python experiments/rl/eval_table.py --quiet --beliefs truth,v2x-enhanced,v2x-standard --out results/eval-table-v2x$(if $(QUICK),-quick) --seeds $(if $(QUICK),2,300)
 
-v2x-training: $(STAMP)  ## issue 14: fine-tune both shipped policies on ground truth, on ESB-SPS beliefs (20 interferers) and on the belief mixture, 3 seeds each; each alone under V2X and under ground truth on 100 seeds from 7 000 000 -> results/v2x-training/ (QUICK=1: 1 short iteration, 2 seeds)
+v2x-training: $(STAMP)  ## fine-tune both shipped policies on ground truth, on ESB-SPS beliefs (20 interferers) and on the belief mixture, 3 seeds each; each alone under V2X and under ground truth on 100 seeds from 7 000 000 -> results/v2x-training/ (QUICK=1: 1 short iteration, 2 seeds)
 	$(BIN)/python experiments/rl/v2x_training.py --quiet --eval-beliefs v2x-enhanced,truth --out results/v2x-training$(if $(QUICK),-quick) $(if $(QUICK),--quick)
 
-train-seeds: $(STAMP)  ## issue 11: every policy variant (lateral, its observation / level-start / comfort ablations, full and full-extended on the net-off loop) on training seeds 0,1,2, each alone on 100 tuning seeds from 2 000 000 beside CACC-TP, and the rule that picks the shipped seed -> results/train-seeds/ (QUICK=1: 3 variants, 2 seeds, 1 short iteration)
+train-seeds: $(STAMP)  ## every policy variant (lateral, its observation / level-start / comfort ablations, full and full-extended on the net-off loop) on training seeds 0,1,2, each alone on 100 tuning seeds from 2 000 000 beside CACC-TP, and the rule that picks the shipped seed -> results/train-seeds/ (QUICK=1: 3 variants, 2 seeds, 1 short iteration)
 	$(BIN)/python experiments/rl/train_seeds.py --quiet --out results/train-seeds$(if $(QUICK),-quick) $(if $(QUICK),--quick)
 
 # Every paper experiment. The full fig-training trains 3 seeds (~1.5 h); QUICK=1 runs everything reduced with the
-# shipped policy in a few minutes (CI runs it).
+# shipped policies in a few minutes (CI runs it).
 experiments: demo-sweep fig-aor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training train-seeds  ## every paper experiment
 
 demo-sweep: $(STAMP)  ## density x seeds sweep of the episode runner -> results/demo_sweep[_quick]/
@@ -131,7 +132,7 @@ train-smoke: $(STAMP)  ## 2 short PPO iterations on SUMO -> runs/ppo_smoke/ (~30
 	$(BIN)/rampmerge train --config experiments/rl/train_smoke.toml --out runs/ppo_smoke
 
 EVAL_SEEDS ?= 200
-evaluate: $(STAMP)  ## shipped policy on held-out seeds, ground truth -> results/eval_rl/
+evaluate: $(STAMP)  ## the full policy (models/ppo_merge.npz) on held-out seeds, ground truth -> results/eval_rl/
 	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --out results/eval_rl
 
 evaluate-lateral: $(STAMP)  ## the lateral policy on the same held-out seeds, ground truth -> results/eval_rl_lateral/
@@ -140,11 +141,11 @@ evaluate-lateral: $(STAMP)  ## the lateral policy on the same held-out seeds, gr
 evaluate-v2x: $(STAMP)  ## the same with enhanced-V2X beliefs -> results/eval_rl_v2x/
 	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --beliefs v2x --scheme enhanced --out results/eval_rl_v2x
 
-evaluate-shield: $(STAMP)  ## shipped policy behind the predictive safety shield, ground truth -> results/eval_rl_shield/
+evaluate-shield: $(STAMP)  ## the full policy behind the predictive safety shield, ground truth -> results/eval_rl_shield/
 	$(BIN)/rampmerge evaluate --policy models/ppo_merge.npz --seeds $(EVAL_SEEDS) --jobs 2 --shield predictive --out results/eval_rl_shield
 
 evaluate-cacc-tp: $(STAMP)  ## the CACC-TP baseline on the same seeds -> results/eval_cacc_tp/
 	$(BIN)/rampmerge evaluate --controller cacc-tp --seeds $(EVAL_SEEDS) --jobs 2 --out results/eval_cacc_tp
 
-clean:
+clean:  ## removes results/ and the pytest and ruff caches
 	rm -rf results .pytest_cache .ruff_cache

@@ -4,10 +4,11 @@ an atomic PNG.
 Why it lives in the package: the scripts are run as ``python experiments/<area>/fig_x.py``, so Python puts only
 the script's own folder on ``sys.path``. A shared module under ``experiments/`` would be importable only after each
 script edited ``sys.path`` itself; the package is installed (``make setup``), so it is importable from every
-folder with no path editing. Helpers that only the RL figures share (their sweeps, the takeover rows) stay in
-``experiments/rl/figlib.py``, a sibling of those scripts.
+folder with no path editing. What each figure computes and draws is in :mod:`rampmerge.campaigns` (the
+``*_figure`` modules and what they share: ``v2x_study``, ``rl_figures``, ``figure_sweep``).
 
-This is a face, like :mod:`rampmerge.cli`: :func:`fail` prints; nothing in the library imports this module.
+This is a face, like :mod:`rampmerge.cli`: :func:`fail` prints; only the figure modules of
+:mod:`rampmerge.campaigns`, in the same layer, import it.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Worker processes that start as a program of their own, never by re-running the parent's main script.
 
 Every worker of rampmerge (an env's SUMO worker, :mod:`rampmerge.envs.core`; a training env worker,
-:mod:`rampmerge.rl.parallel_env`; a sweep or evaluation worker, :mod:`rampmerge.sweep.execute`) is a fresh
+:mod:`rampmerge.envs.workers`; a sweep or evaluation worker, :mod:`rampmerge.sweep.worker`) is a fresh
 interpreter: libsumo runs one simulation per process, and a fork would copy the parent's threads and state. Plain
 ``multiprocessing`` "spawn" makes the child import the parent's ``__main__`` first (a script by its path, ``-m``
 by its module name), which breaks the places where a user calls rampmerge from:

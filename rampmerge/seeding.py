@@ -31,24 +31,23 @@ PPO: torch (``rl.ppo``)                   ``torch.manual_seed(PPOConfig.seed)`` 
                                                                                       saved and restored with the
                                                                                       checkpoint
 PPO: env reset of cursor episode ``e``    ``SS([seed, e])``, first uint32             :func:`cursor_episode_seed`;
-  (``rl.cursor``)                                                                     resumable from ``e`` alone
-kinematic test env (``rl.kinematic_env``) ``default_rng(reset seed)``                 it owns its generator
+  (``envs.cursor``)                                                                   resumable from ``e`` alone
+kinematic test env (``envs``)             ``default_rng(reset seed)``                 it owns its generator
 SUMO env worker ``w``, its ``k``-th       ``2**40 + SS([reset seed, w, k])``,         :func:`worker_episode_seed`;
-  episode (``rl.parallel_env``)           first uint32, then :func:`split_seed`       >= 2**40: never an
+  episode (``envs.workers``)              first uint32, then :func:`split_seed`       >= 2**40: never an
                                                                                       evaluation seed
 Gymnasium / PettingZoo env (``envs``),    ``reset seed`` itself for ``e = 0``, then   :func:`env_episode_seed`;
   its ``e``-th scenario after ``reset``     ``2**40 + SS([reset seed, e])``, first      episode 0 is the scenario of
                                           uint32, then :func:`split_seed`             ``rampmerge run --seed``
-SUMO env level start (``rl.level_start``)  ``SS(root) / 3`` -> ``default_rng``         :func:`level_start_rng`; the
+SUMO env level start (``envs``)           ``SS(root) / 3`` -> ``default_rng``         :func:`level_start_rng`; the
                                                                                       traffic draws stay as they were
-SUMO env belief mixture (``rl.sumo_env``)  ``SS(root) / 4`` -> ``default_rng``         :func:`belief_mixture_rng`;
+SUMO env belief mixture (``envs``)        ``SS(root) / 4`` -> ``default_rng``         :func:`belief_mixture_rng`;
                                                                                       one draw per episode
 evaluation (``sim.evaluate``)             root seeds ``1_000_000 + i``                held out from training
 ========================================  ==========================================  ===============================
 
-Every derivation here reproduces the one it replaced bit for bit (``tests/test_seeding.py`` writes each old formula
-out and compares); the only change is that :class:`RunSeeds` lost its ``policy`` stream, which nothing consumed
-(``SS(root) / 3``: dropping it leaves children 0..2 as they were).
+``tests/test_seeding.py`` writes each derivation's formula out and compares it bit for bit. :class:`RunSeeds`
+takes children 0..2 of ``SS(root)``; child 3 is the level start's.
 """
 
 from __future__ import annotations
@@ -132,7 +131,7 @@ def aoi_merge_streams(
 
 
 LEVEL_START = 3
-"""Fixed child of ``SeedSequence(root)`` for the training env's level-start draw (the old, unconsumed policy index)."""
+"""Fixed child of ``SeedSequence(root)`` for the training env's level-start draw (one :class:`RunSeeds` leaves)."""
 
 
 def level_start_rng(root: int) -> np.random.Generator:

@@ -6,10 +6,9 @@ standard deviation (ddof = 1); it needs n >= 2. The t quantile is ``scipy.stats.
 proportion's interval is scipy's Wilson score interval (``binomtest(k, n).proportion_ci(method="wilson")``,
 no continuity correction).
 
-Until issue 18 both were computed here (an incomplete-beta bisection and the closed-form Wilson formula);
-scipy's values agree with those to about 1e-14 relative (``tests/test_stats.py`` pins them), so every number
-printed to 3-6 decimals is unchanged; only the last one or two of the 17 digits that ``summary.csv`` writes
-may differ. scipy is imported on first use, so importing this module stays cheap.
+``tests/test_stats.py`` pins both against an incomplete-beta bisection and the closed-form Wilson formula: they
+agree to about 1e-14 relative, so every number printed to 3-6 decimals is the same either way. scipy is imported
+on first use, so importing this module stays cheap.
 """
 
 from __future__ import annotations

@@ -19,10 +19,11 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
-from rampmerge.config import MAX_VEHICLES_PER_RUN, TrafficConfig, config_from_dict
+from rampmerge.config import config_from_dict
 from rampmerge.control.mdp import OBS_DIM
 from rampmerge.errors import ConfigError
 from rampmerge.traffic import inflow_vehicles
+from rampmerge.traffic_config import MAX_VEHICLES_PER_RUN, TrafficConfig
 
 SHORT = "[sim]\nduration_s = 0.2\n"
 

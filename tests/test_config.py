@@ -7,9 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from rampmerge.config import ExperimentConfig, VehicleConfig, cacc_gains, config_from_dict, load_config
+from rampmerge.config import ExperimentConfig, config_from_dict, load_config
 from rampmerge.config_io import to_mapping
+from rampmerge.control.cacc_config import cacc_gains
 from rampmerge.errors import ConfigError
+from rampmerge.traffic_config import VehicleConfig
 
 
 def test_defaults_are_the_papers():
@@ -83,7 +85,8 @@ def test_digest_is_stable_and_sensitive():
 
 def test_v2x_runs_have_a_lower_vehicle_cap_than_ground_truth_runs():
     """The V2X provider keeps state per pair of vehicles: its cap (interferers included) is 2000, not 10 000."""
-    from rampmerge.config import MAX_V2X_VEHICLES_PER_RUN, MAX_VEHICLES_PER_RUN
+    from rampmerge.config import MAX_V2X_VEHICLES_PER_RUN
+    from rampmerge.traffic_config import MAX_VEHICLES_PER_RUN
 
     # 3600 veh/h on 2 roads for 1800 s = 3600 vehicles: fine on ground truth, too many for V2X with 40 interferers
     long_inflow = {"traffic": {"mode": "inflow", "inflow_veh_per_h": 3600}, "sim": {"duration_s": 1800}}

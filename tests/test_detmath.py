@@ -125,10 +125,10 @@ def test_compiled_arrays_equal_the_reference_on_a_wide_draw():
 
 
 def test_the_kernels_call_the_same_compiled_functions():
-    from rampmerge.v2x import kernel_math
+    from rampmerge.v2x import channel_kernels, rng_kernels
 
-    assert kernel_math.dm_log10 is detmath.compiled_scalar().log10
-    assert kernel_math.dm_cos is scalar.cos
+    assert channel_kernels.dm_log10 is detmath.compiled_scalar().log10
+    assert rng_kernels.dm_cos is scalar.cos
 
 
 def test_dense_sums_left_to_right_like_its_numpy_reference():

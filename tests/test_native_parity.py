@@ -16,10 +16,12 @@ import dataclasses
 import pytest
 from test_seam import loop_states, native_run
 
-from rampmerge.config import CaccConfig, ExperimentConfig, SimConfig, TrafficConfig
+from rampmerge.config import ExperimentConfig, SimConfig
+from rampmerge.control.cacc_config import CaccConfig
 from rampmerge.control.leaders import Footprint, look_ahead_m, view_ahead
 from rampmerge.seeding import split_seed
 from rampmerge.sim.loop import draw_traffic, run_episode
+from rampmerge.traffic_config import TrafficConfig
 
 NET_OFF_SUMO = ExperimentConfig(
     traffic=TrafficConfig(merge_road=False),

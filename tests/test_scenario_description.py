@@ -7,9 +7,9 @@ import pytest
 
 from rampmerge.config import config_from_dict
 from rampmerge.control import mdp
+from rampmerge.envs.kinematic_env import KinematicMergeConfig, KinematicMergeEnv
 from rampmerge.errors import ConfigError
 from rampmerge.nets.geometry import RampGeometry
-from rampmerge.rl.kinematic_env import KinematicMergeConfig, KinematicMergeEnv
 from rampmerge.sim.wiring import make_takeover
 from rampmerge.v2x.scenarios import MergeScenario, MergeScenarioConfig
 

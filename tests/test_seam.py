@@ -7,12 +7,13 @@ import dataclasses
 import pytest
 
 from rampmerge.beliefs.perfect import PerfectBeliefs, ShiftedBeliefs
-from rampmerge.config import ExperimentConfig, SimConfig, TrafficConfig
+from rampmerge.config import ExperimentConfig, SimConfig
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
 from rampmerge.seeding import split_seed
 from rampmerge.sim.loop import draw_traffic, run_episode
 from rampmerge.sim.session import SumoSession
 from rampmerge.traffic import VehicleSpec
+from rampmerge.traffic_config import TrafficConfig
 
 MAIN_ONLY = ExperimentConfig(traffic=TrafficConfig(merge_road=False), sim=SimConfig(duration_s=30.0))
 

@@ -2,7 +2,7 @@
 
 The old formulas are copied from the modules that used to hold them (seeding.split_seed with four streams,
 sim.v2x_beliefs.child_seed, v2x.sidelink's per-vehicle keys, v2x.cli's pdr streams, studies.aoi_merge's streams,
-rl.ppo._EnvCursor.episode_seed, rl.parallel_env.episode_seed). Equal here means the shipped policy's training,
+envs.cursor.EnvCursor.episode_seed, envs.workers.episode_seed). Equal here means the shipped policy's training,
 fig-aor's common random numbers and the regression hashes cannot have moved.
 """
 
@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from rampmerge import seeding
-from rampmerge.rl.cursor import EnvCursor
-from rampmerge.rl.parallel_env import _AutoReset
-from rampmerge.rl.protocol import StepResult
+from rampmerge.envs.cursor import EnvCursor
+from rampmerge.envs.protocol import StepResult
+from rampmerge.envs.workers import _AutoReset
 from rampmerge.v2x.rng import key_from
 
 SEEDS = (0, 1, 2, 7, 123_456, 2**31 - 1, 2**40 + 5)

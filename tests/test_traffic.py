@@ -6,9 +6,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rampmerge.config import TrafficConfig, VehicleConfig
 from rampmerge.nets.geometry import RampGeometry
 from rampmerge.traffic import draw_road_platoon, inflow_vehicles, insertion_gap_m, platoon_vehicles
+from rampmerge.traffic_config import TrafficConfig, VehicleConfig
 
 VEH = VehicleConfig()
 

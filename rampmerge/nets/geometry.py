@@ -8,7 +8,7 @@ keeping defaults of its own: the net builder (:mod:`rampmerge.nets.plainxml`), t
 (:class:`rampmerge.control.collision.RoadArea`), the reward (:mod:`rampmerge.control.reward`), the two-point
 steering's target line (:class:`rampmerge.control.two_point.TwoPointConfig`), the scripted V2X scenario
 (:class:`rampmerge.v2x.scenarios.MergeScenarioConfig`) and the kinematic test bed
-(:class:`rampmerge.rl.kinematic_env.KinematicMergeConfig`). This module imports nothing but
+(:class:`rampmerge.envs.kinematic_env.KinematicMergeConfig`). This module imports nothing but
 :mod:`rampmerge.config_io`, so every layer may depend on it.
 
 Paper frame (the RL reward relies on it): x runs along the main road with x = 0 at point O (end of the
@@ -52,7 +52,7 @@ class RampGeometry:
     main_lanes: int = 1
     """Number of main-road lanes (paper: 1)."""
     downstream_length_m: float = 150.0
-    """Main road after O (issue: at least 100 m), so vehicles leave the merge area before leaving the net."""
+    """Main road after O (at least 100 m), so vehicles leave the merge area before leaving the net."""
     upstream_length_m: float = 0.0
     """Extra main road and ramp before the adjusting area (0: vehicles start inside the adjusting area)."""
     speed_limit_mps: float = 25.0

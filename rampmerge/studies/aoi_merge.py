@@ -13,7 +13,7 @@ The run's ``v2x`` table is a whole :class:`~rampmerge.v2x.config.SidelinkConfig`
 Table of V2X parameters (RRI 20 ms, 3 subchannels, T1 = 4, T2 = 20, keep_prob 0). Its ``scenario`` table is the
 rest of the scripted scenario's :class:`~rampmerge.v2x.scenarios.MergeScenarioConfig` (densities, speeds, the
 interferer box and motion, fixed counts per road, the geometry); ``interferers``, ``duration_s`` and ``warmup_s``
-stay run keys and are refused inside it. Three metric switches reproduce the authors' AoI bookkeeping (issue 15):
+stay run keys and are refused inside it. Three metric switches reproduce the authors' AoI bookkeeping:
 ``threshold_inclusive``, ``truth_neighbours`` and ``stats_start_s``; their defaults are the paper's definitions.
 """
 
@@ -33,8 +33,9 @@ from rampmerge.seeding import aoi_merge_streams
 from rampmerge.v2x.config import SidelinkConfig
 from rampmerge.v2x.metrics import aoi_over_rate, latest_delivery_index, position_error_over_rate
 from rampmerge.v2x.profiles import expand_run
+from rampmerge.v2x.reception import CAUSE_NAMES, ReceptionBatch
 from rampmerge.v2x.scenarios import MergeScenario, MergeScenarioConfig
-from rampmerge.v2x.sidelink import CAUSE_NAMES, ReceptionBatch, SidelinkEngine
+from rampmerge.v2x.sidelink import SidelinkEngine
 
 AOI_TH_MS: tuple[float, ...] = tuple(float(t) for t in range(40, 121, 10))
 """AoI_th of the paper's AOR figure (ms): 40, 50, ..., 120."""
@@ -43,7 +44,7 @@ E_TH_M: tuple[float, ...] = tuple(1.0 + 0.5 * i for i in range(9))
 D_M: tuple[float, ...] = (50.0, 100.0, 150.0, 200.0)
 """d of both figures (m)."""
 
-#: Keys of the run config before it took the full V2X config, and where each went.
+#: Keys the run config refuses, each with the key of the full V2X config that holds its value.
 MOVED_KEYS = {"scheme": "v2x.mac.scheme"}
 
 #: MergeScenarioConfig fields that are the run's own keys: set at the top level, never in the ``scenario`` table.

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rampmerge.studies.aoi_merge import LinkCounts, run
-from rampmerge.v2x.sidelink import CAUSE_NAMES, ReceptionBatch
+from rampmerge.v2x.reception import CAUSE_NAMES, ReceptionBatch
 
 
 def _batch(tx, rx, sub, dist, cause) -> ReceptionBatch:
