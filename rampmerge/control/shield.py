@@ -26,8 +26,8 @@ policy's step, can the backup controller (hardest braking ``decel_mps2`` with th
 :func:`hold_lane_steer_rad`) still keep the ego off every other vehicle and on the road for ``horizon_s``? An
 action after which even the backup fails is unsafe, and the backup's own first step is applied instead, unless the
 backup from now would itself only run off the road (braking in the acceleration lane near its end is no fallback:
-the policy's action stays; measured: without this rule the lateral policy's vehicles braked to a stand at O,
-8.5 % timeouts and 2.2 % road edges on 50 seeds). Rear-end
+the policy's action stays: without this rule the lateral policy's vehicles brake to a stand at O, docs/rl.md).
+Rear-end
 cases are caught because braking from the policy's step must stop the ego behind a slower leader within the
 horizon; road edges because the backup trajectory's footprint is tested against the off-road area (the
 controller's :class:`~rampmerge.control.collision.RoadArea`, built from the config's geometry, not from SUMO).

@@ -28,7 +28,7 @@ LEVEL_WINDOW_M = 5.0
 START_OFFSET_M = 3.0
 """The rewritten start puts main.0 within this distance (m) of ramp.0's distance to P: narrower than the window,
 because the two diverge by up to ~4 m before the takeover (ramp.0 brakes at the junction while main.0 does
-not; measured on 8 seeds)."""
+not)."""
 
 
 def level_start_specs(

@@ -229,8 +229,8 @@ class Episode:
 
     def _own_dynamics(self, truth: dict[str, VehicleState]) -> None:
         """A taken-over vehicle's speed and acceleration are its bicycle model's: SUMO sees only the poses of
-        ``moveToXY`` and keeps reporting the speed the vehicle had when it was taken over, with zero acceleration
-        (measured: 7.3 m/s median difference over a PPO episode, net on or off). Without this, everything that
+        ``moveToXY`` and keeps reporting the speed the vehicle had when it was taken over, with zero acceleration.
+        Without this, everything that
         reads the truth of a merging vehicle (its followers' CACC, the beliefs of others, trajectories, the
         objective's a^2 and jerk terms) would see that frozen speed."""
         for vid, mv in self.referee.active.items():

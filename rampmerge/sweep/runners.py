@@ -131,7 +131,7 @@ def v2x_merge_inputs(config: Mapping[str, Any]) -> dict[str, str]:
 
 
 #: Episodes of the paper's scenario take ~0.5 s in a warm process and ~1.3 s with a fresh one, so SUMO
-#: runners reuse a worker for up to 20 runs (the depth the old ``evaluate`` pool used, maxtasksperchild=20).
+#: runners reuse a worker for up to 20 runs: the start-up is paid once per 20.
 SUMO_CHUNK = 20
 
 #: Runners known by name. Later kinds of runs (PPO training, ...) add one line each, pointing at a function
