@@ -1,4 +1,4 @@
-"""``"module:function"`` strings: how registries (sweep runners, belief providers) name code they import lazily.
+"""``"module:function"`` strings: how registries (sweep runners, belief providers, controllers) name lazy code.
 
 Lazily, so that nothing heavy is imported before a run needs it, and so that a fresh worker process (spawn, or a
 Ray worker) finds the function by import instead of by pickling it.
@@ -71,3 +71,48 @@ def refuse_unregistered(field: str, value: str, names: Iterable[str]) -> None:
             f"a registered name ({', '.join(sorted(names))}); 'module:function' code named by a config is refused "
             f"under --registered-only / {REGISTERED_ONLY_ENV}=1",
         )
+
+
+class FactoryRegistry:
+    """The factories one config field names (``beliefs.mode``, ``merge.controller``): the built-in names
+    (``"module:function"`` strings, imported on first use), names registered in this process (a string, which
+    spawned workers import too, or a callable, which reaches only this process), names that take no factory
+    (``reserved``), and, unless :func:`registered_only`, any ``"module:function"`` string itself."""
+
+    def __init__(self, field: str, builtin: dict[str, str], kind: str, reserved: Iterable[str] = ()) -> None:
+        self.field = field
+        self.builtin = builtin
+        self.kind = kind
+        self.reserved = frozenset(reserved)
+        self._registered: dict[str, str | Callable[..., Any]] = {}
+
+    def register(self, name: str, factory: str | Callable[..., Any]) -> None:
+        if name in self.builtin or name in self.reserved:
+            raise ConfigError(self.field, name, f"a name not taken by a built-in {self.kind}")
+        if isinstance(factory, str) and not is_target(factory):
+            raise ConfigError(self.field, factory, "a 'module:function' string")
+        self._registered[name] = factory
+
+    def unregister(self, name: str) -> None:
+        self._registered.pop(name, None)
+
+    def names(self) -> list[str]:
+        return sorted({*self.reserved, *self.builtin, *self._registered})
+
+    def knows(self, name: str) -> bool:
+        """Whether ``name`` is a valid value of the field; under ``--registered-only`` a ``"module:function"``
+        string that is not registered is the one-line refusal instead."""
+        if name in self.reserved or name in self.builtin or name in self._registered:
+            return True
+        refuse_unregistered(self.field, name, self.names())
+        return is_target(name)
+
+    def factory(self, name: str) -> Callable[..., Any]:
+        """The factory ``name`` selects (a reserved name has none: the one-line error)."""
+        entry: Any = self.builtin.get(name) or self._registered.get(name)
+        if entry is None:
+            if not is_target(name):
+                raise ConfigError(self.field, name, "one of " + ", ".join(self.names()) + ", or 'module:function'")
+            refuse_unregistered(self.field, name, self.names())  # a worker of a --registered-only command too
+            entry = name
+        return resolve_target(entry, self.field) if isinstance(entry, str) else entry

@@ -22,8 +22,7 @@ import numpy as np
 
 from rampmerge.beliefs.samples import BeliefSamples
 from rampmerge.beliefs.state import BeliefSet, VehicleState
-from rampmerge.errors import ConfigError
-from rampmerge.targets import is_target, refuse_unregistered, resolve_target
+from rampmerge.targets import FactoryRegistry
 
 #: The run's config and net frame, as the context carries them: the seam does not name the layers above it
 #: (:class:`rampmerge.config.ExperimentConfig`, :class:`rampmerge.nets.frame.NetFrame`).
@@ -67,45 +66,32 @@ BUILTIN_PROVIDERS: dict[str, str] = {
     "v2x": "rampmerge.sim.v2x_beliefs:v2x_provider",
 }
 
-_registered: dict[str, str | ProviderFactory] = {}
+_PROVIDERS = FactoryRegistry("beliefs.mode", BUILTIN_PROVIDERS, "provider")
 
 
 def register_provider(name: str, factory: str | ProviderFactory) -> None:
     """Make ``name`` usable as ``beliefs.mode`` in this process (a ``"module:function"`` string also works in
     spawned workers, which import it; a callable only in this process)."""
-    if name in BUILTIN_PROVIDERS:
-        raise ConfigError("beliefs.mode", name, "a name not taken by a built-in provider")
-    if isinstance(factory, str) and not is_target(factory):
-        raise ConfigError("beliefs.mode", factory, "a 'module:function' string")
-    _registered[name] = factory
+    _PROVIDERS.register(name, factory)
 
 
 def unregister_provider(name: str) -> None:
-    _registered.pop(name, None)
+    _PROVIDERS.unregister(name)
 
 
 def provider_names() -> list[str]:
-    return sorted({*BUILTIN_PROVIDERS, *_registered})
+    return _PROVIDERS.names()
 
 
 def is_provider(name: str) -> bool:
     """Whether ``beliefs.mode = name`` names a provider (registered, or a ``"module:function"`` string); under
     ``--registered-only`` a ``"module:function"`` string is the one-line refusal instead."""
-    if name in BUILTIN_PROVIDERS or name in _registered:
-        return True
-    refuse_unregistered("beliefs.mode", name, provider_names())
-    return is_target(name)
+    return _PROVIDERS.knows(name)
 
 
 def provider_factory(name: str) -> ProviderFactory:
     """The factory ``beliefs.mode = name`` selects."""
-    entry: Any = BUILTIN_PROVIDERS.get(name) or _registered.get(name)
-    if entry is None:
-        if not is_target(name):
-            raise ConfigError("beliefs.mode", name, "one of " + ", ".join(provider_names()) + ", or 'module:function'")
-        refuse_unregistered("beliefs.mode", name, provider_names())  # a worker of a --registered-only command too
-        entry = name
-    return resolve_target(entry, "beliefs.mode") if isinstance(entry, str) else entry
+    return _PROVIDERS.factory(name)
 
 
 def make_provider(name: str, context: ProviderContext) -> BeliefProvider:

@@ -11,8 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from rampmerge.errors import ConfigError
-from rampmerge.targets import is_target, refuse_unregistered, resolve_target
+from rampmerge.targets import FactoryRegistry
 
 ControllerFactory = Callable[[Any], Any]
 """``(ControllerContext) -> controller`` (:mod:`rampmerge.control.controllers.command`): spelt loosely here, because
@@ -27,44 +26,29 @@ BUILTIN_CONTROLLERS: dict[str, str] = {
     "rl": "rampmerge.control.controllers.rl:rl_controller",
 }
 
-_registered: dict[str, str | ControllerFactory] = {}
+_CONTROLLERS = FactoryRegistry("merge.controller", BUILTIN_CONTROLLERS, "controller", reserved=(NO_TAKEOVER,))
 
 
 def register_controller(name: str, factory: str | ControllerFactory) -> None:
     """Make ``name`` usable as ``merge.controller`` in this process (a ``"module:function"`` string also works in
     spawned workers, which import it; a callable only in this process)."""
-    if name in BUILTIN_CONTROLLERS or name == NO_TAKEOVER:
-        raise ConfigError("merge.controller", name, "a name not taken by a built-in controller")
-    if isinstance(factory, str) and not is_target(factory):
-        raise ConfigError("merge.controller", factory, "a 'module:function' string")
-    _registered[name] = factory
+    _CONTROLLERS.register(name, factory)
 
 
 def unregister_controller(name: str) -> None:
-    _registered.pop(name, None)
+    _CONTROLLERS.unregister(name)
 
 
 def controller_names() -> list[str]:
-    return sorted({NO_TAKEOVER, *BUILTIN_CONTROLLERS, *_registered})
+    return _CONTROLLERS.names()
 
 
 def is_controller(name: str) -> bool:
     """Whether ``merge.controller = name`` names a controller (``"sumo-lc"``, registered, or a ``"module:function"``
     string); under ``--registered-only`` a ``"module:function"`` string is the one-line refusal instead."""
-    if name == NO_TAKEOVER or name in BUILTIN_CONTROLLERS or name in _registered:
-        return True
-    refuse_unregistered("merge.controller", name, controller_names())
-    return is_target(name)
+    return _CONTROLLERS.knows(name)
 
 
 def controller_factory(name: str) -> ControllerFactory:
     """The factory ``merge.controller = name`` selects (never ``"sumo-lc"``, which takes no vehicle over)."""
-    entry: Any = BUILTIN_CONTROLLERS.get(name) or _registered.get(name)
-    if entry is None:
-        if not is_target(name):
-            raise ConfigError(
-                "merge.controller", name, "one of " + ", ".join(controller_names()) + ", or 'module:function'"
-            )
-        refuse_unregistered("merge.controller", name, controller_names())
-        entry = name
-    return resolve_target(entry, "merge.controller") if isinstance(entry, str) else entry
+    return _CONTROLLERS.factory(name)
