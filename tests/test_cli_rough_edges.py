@@ -8,6 +8,7 @@ tests/test_bad_input.py; this file checks what the accepted commands do.
 
 from __future__ import annotations
 
+import argparse
 import logging
 import math
 import re
@@ -19,6 +20,8 @@ import pytest
 from rampmerge.cli import main
 from rampmerge.cli_args import SHIPPED_POLICY, refuse_contradiction
 from rampmerge.errors import ConfigError
+from rampmerge.render.scene import DEFAULT_SIZE_PX
+from rampmerge.report import cli as report_cli
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO_SWEEP = REPO / "experiments" / "demo_sweep_quick.toml"
@@ -222,3 +225,14 @@ def test_v2x_pdr_names_its_config_among_the_files_written(tmp_path, capsys):
     assert main([*argv, "--quiet", "--out", str(out)]) == 0
     names = written(out, wrote_line(capsys.readouterr().out))
     assert names == on_disk(out) == {"pdr.csv", "pdr_config.json"}
+
+
+def test_render_help_states_the_default_frame_size_render_uses():
+    # the help keeps the size as a literal, so that ``--help`` does not import numpy; this ties it to the scene's
+    parser = argparse.ArgumentParser()
+    report_cli.add_parser(parser.add_subparsers())
+    render = next(
+        action.choices["render"] for action in parser._actions if isinstance(action, argparse._SubParsersAction)
+    )
+    size = next(action for action in render._actions if "--size" in action.option_strings)
+    assert f"default {DEFAULT_SIZE_PX[0]}x{DEFAULT_SIZE_PX[1]}:" in size.help

@@ -166,11 +166,33 @@ def _key_values(frame: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
     return out
 
 
+def _pairs(both: pd.DataFrame, varying: list[str]) -> pd.Index:
+    """The (cell, seed) keys that both sides ran."""
+    index = [*varying, "seed"]
+    return both[both[SIDE] == "A"].set_index(index).index.intersection(both[both[SIDE] == "B"].set_index(index).index)
+
+
+def _paired_table(both: pd.DataFrame, varying: list[str], names: list[str], pairs: pd.Index) -> pd.DataFrame:
+    """Per cell and metric: each side's mean over the paired runs and the paired differences B - A with their
+    95 % t-interval (:func:`rampmerge.sweep.paired.paired_differences`)."""
+    from rampmerge.sweep.paired import paired_differences
+
+    paired = paired_differences(both, SIDE, "A", ["B"], varying, names).drop(columns="treatment")
+    common = both.set_index([*varying, "seed"]).loc[lambda f: f.index.isin(pairs)].reset_index()
+    long = common.melt(id_vars=[*varying, SIDE], value_vars=names, var_name="metric")
+    means = long.pivot_table(index=[*varying, "metric"], columns=SIDE, values="value", aggfunc="mean", dropna=False)
+    means = means.rename(columns={"A": "mean_a", "B": "mean_b"}).reset_index()
+    means.columns.name = None
+    table = paired.merge(means, on=[*varying, "metric"], how="left")
+    if varying:
+        table = table.sort_values(varying, kind="stable", ignore_index=True)
+    order = [*varying, "metric", "mean_a", "mean_b", "n", "mean", "std", "ci95_half_width", "ci95_low", "ci95_high"]
+    return table[order]
+
+
 def compare_sweeps(a: str | Path, b: str | Path, metrics: list[str] | None = None) -> SweepComparison:
     """Pair the runs of two finished sweeps by cell and seed; paired differences ``B - A`` per cell and metric."""
     import pandas as pd
-
-    from rampmerge.sweep.paired import paired_differences
 
     ra, listed = _runs_table(Path(a), "A")
     rb, _ = _runs_table(Path(b), "B")
@@ -195,23 +217,13 @@ def compare_sweeps(a: str | Path, b: str | Path, metrics: list[str] | None = Non
         ],
         ignore_index=True,
     )
-    index = [*varying, "seed"]
-    pairs = both[both[SIDE] == "A"].set_index(index).index.intersection(both[both[SIDE] == "B"].set_index(index).index)
+    pairs = _pairs(both, varying)
     if len(pairs) == 0:
         raise ConfigError("B", str(b), "a sweep sharing cells and seeds with A (no run of B pairs with one of A)")
-    paired = paired_differences(both, SIDE, "A", ["B"], varying, names).drop(columns="treatment")
-    common = both.set_index(index).loc[lambda f: f.index.isin(pairs)].reset_index()
-    long = common.melt(id_vars=[*varying, SIDE], value_vars=names, var_name="metric")
-    means = long.pivot_table(index=[*varying, "metric"], columns=SIDE, values="value", aggfunc="mean", dropna=False)
-    means = means.rename(columns={"A": "mean_a", "B": "mean_b"}).reset_index()
-    means.columns.name = None
-    table = paired.merge(means, on=[*varying, "metric"], how="left")
-    if varying:
-        table = table.sort_values(varying, kind="stable", ignore_index=True)
-    order = [*varying, "metric", "mean_a", "mean_b", "n", "mean", "std", "ci95_half_width", "ci95_low", "ci95_high"]
+    table = _paired_table(both, varying, names, pairs)
     shown = tuple(m for m in (metrics or listed or names) if m in names)
     return SweepComparison(
-        table=table[order],
+        table=table,
         cell_keys=tuple(varying),
         differs=tuple(differs),
         n_pairs=len(pairs),
@@ -224,8 +236,6 @@ def compare_sweeps(a: str | Path, b: str | Path, metrics: list[str] | None = Non
 def compare_evaluations(a: str | Path, b: str | Path, metrics: list[str] | None = None) -> SweepComparison:
     """Pair the episodes of two finished evaluations by seed; paired differences ``B - A`` per metric."""
     import pandas as pd
-
-    from rampmerge.sweep.paired import paired_differences
 
     ea, eb = _read(Path(a) / EVALUATION_EPISODES, "A"), _read(Path(b) / EVALUATION_EPISODES, "B")
     sa, sb = _read(Path(a) / EVALUATION_TABLE, "A"), _read(Path(b) / EVALUATION_TABLE, "B")
@@ -241,14 +251,8 @@ def compare_evaluations(a: str | Path, b: str | Path, metrics: list[str] | None 
     both = pd.concat(
         [ea[["seed", *names]].assign(**{SIDE: "A"}), eb[["seed", *names]].assign(**{SIDE: "B"})], ignore_index=True
     )
-    both = both[both["seed"].isin(common)]
-    paired = paired_differences(both, SIDE, "A", ["B"], [], names).drop(columns="treatment")
-    means = both.groupby(SIDE)[names].mean().T.rename(columns={"A": "mean_a", "B": "mean_b"})
-    means = means.rename_axis("metric").reset_index()
-    means.columns.name = None
-    table = paired.merge(means, on="metric", how="left")
-    order = ["metric", "mean_a", "mean_b", "n", "mean", "std", "ci95_half_width", "ci95_low", "ci95_high"]
+    table = _paired_table(both, [], names, _pairs(both, []))
     shown = tuple(m for m in (metrics or EVALUATION_HEADLINE) if m in names)
     return SweepComparison(
-        table=table[order], cell_keys=(), differs=differs, n_pairs=len(common), n_a=len(ea), n_b=len(eb), metrics=shown
+        table=table, cell_keys=(), differs=differs, n_pairs=len(common), n_a=len(ea), n_b=len(eb), metrics=shown
     )
