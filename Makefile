@@ -42,8 +42,11 @@ demo: $(STAMP)  ## one headless ramp-merge episode on the embedded defaults -> r
 	$(BIN)/rampmerge run --seed $(SEED) --config experiments/rl/demo_rl_lateral.toml --out results/demo-rl-lateral
 	$(BIN)/rampmerge plot results/demo  # prints: wrote results/demo/run.png
 
-test: $(STAMP)  ## the whole test suite
-	$(BIN)/python -m pytest -q
+# The suite on TEST_JOBS pytest-xdist workers, 2 for the project's 2 cores (docs/status.md gives the times); TEST_JOBS=0
+# runs it in this process, serially, as a plain `pytest` does.
+TEST_JOBS ?= 2
+test: $(STAMP)  ## the whole test suite on TEST_JOBS (2) workers; TEST_JOBS=0: serially
+	$(BIN)/python -m pytest -q $(if $(filter 0,$(TEST_JOBS)),,-n $(TEST_JOBS))
 
 lint: $(STAMP)  ## ruff check + ruff format --check + the import layers (import-linter, docs/architecture.md) + duplicate code (pylint R0801) + the docs and module-size checks
 	$(BIN)/ruff check .
