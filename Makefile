@@ -12,7 +12,7 @@ TORCH_INDEX_URL ?=
 PIP_INDEX_FLAGS = $(if $(TORCH_INDEX_URL),--extra-index-url $(TORCH_INDEX_URL))
 CORE_VENV := .venv-core
 
-.PHONY: setup check-core demo test lint format docs nets bench fig-aor fig-peor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training train-seeds experiments demo-sweep train train-lateral train-full train-smoke evaluate evaluate-lateral evaluate-v2x evaluate-shield evaluate-cacc-tp clean
+.PHONY: setup check-core demo test lint format docs nets bench fig-aor fig-peor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training train-seeds experiments demo-sweep multilane formation train train-lateral train-full train-smoke evaluate evaluate-lateral evaluate-v2x evaluate-shield evaluate-cacc-tp clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -124,7 +124,17 @@ train-seeds: $(STAMP)  ## every policy variant (lateral, its observation / level
 
 # Every paper experiment. The full fig-training trains 3 seeds (~1.5 h); QUICK=1 runs everything reduced with the
 # shipped policies in a few minutes (CI runs it).
-experiments: demo-sweep fig-aor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training train-seeds  ## every paper experiment
+experiments: demo-sweep multilane formation fig-aor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training train-seeds  ## every paper experiment
+
+MULTILANE_DIR = results/multilane$(if $(QUICK),-quick)
+multilane: $(STAMP)  ## one main lane vs three on the same seeds (per-lane leaders, SL2015 lane changes, CACC-TP) -> results/multilane[-quick]/ (two sweeps, paired.csv)
+	$(BIN)/rampmerge sweep experiments/multilane$(if $(QUICK),_quick).toml --out $(MULTILANE_DIR)/one-lane $(SWEEP_FLAGS)
+	$(BIN)/rampmerge sweep experiments/multilane$(if $(QUICK),_quick).toml --set geometry.main_lanes=3 --out $(MULTILANE_DIR)/three-lanes $(SWEEP_FLAGS)
+	$(BIN)/rampmerge compare $(MULTILANE_DIR)/one-lane $(MULTILANE_DIR)/three-lanes --out $(MULTILANE_DIR)/paired.csv
+
+formation: $(STAMP)  ## emergency brakes under full vs comfort-bounded braking for virtual leaders: the first 2 s of the platoon start (300 held-out seeds) and inflow (1500 veh/h per road, 600 s, 30 seeds) -> results/formation[-quick]/{start,inflow}/
+	$(BIN)/rampmerge sweep experiments/formation$(if $(QUICK),_quick).toml --out results/formation$(if $(QUICK),-quick)/start $(SWEEP_FLAGS)
+	$(BIN)/rampmerge sweep experiments/formation_inflow$(if $(QUICK),_quick).toml --out results/formation$(if $(QUICK),-quick)/inflow $(SWEEP_FLAGS)
 
 demo-sweep: $(STAMP)  ## density x seeds sweep of the episode runner -> results/demo_sweep[_quick]/
 	$(BIN)/rampmerge sweep experiments/demo_sweep$(if $(QUICK),_quick).toml --out results/demo_sweep$(if $(QUICK),_quick) $(SWEEP_FLAGS)

@@ -267,9 +267,9 @@ class ExperimentConfig:
         if self.beliefs.mode == "v2x":
             limit = MAX_V2X_VEHICLES_PER_RUN - self.beliefs.interferers
         if self.traffic.mode == "inflow":
-            check_inflow_count(self.traffic, self.sim.duration_s, limit)
+            check_inflow_count(self.traffic, self.sim.duration_s, limit, self.geometry.main_lanes)
         else:
-            check_platoon_count(self.traffic, self.geometry.adjusting_length_m, limit)
+            check_platoon_count(self.traffic, self.geometry.adjusting_length_m, self.geometry.main_lanes, limit)
         require(
             self.vehicle.desired_speed_mps <= self.geometry.speed_limit_mps,
             "vehicle.desired_speed_mps",
@@ -283,6 +283,12 @@ class ExperimentConfig:
             "cacc.leaders",
             self.cacc.leaders,
             f'"projected" with merge.controller "{self.merge.controller}" (SUMO\'s rule goes with "sumo-lc")',
+        )
+        require(
+            self.cacc.virtual_leader_braking == "emergency" or self.cacc.leaders == "projected",
+            "cacc.virtual_leader_braking",
+            self.cacc.virtual_leader_braking,
+            '"emergency" with cacc.leaders "sumo" (SUMO\'s rule has no virtual leaders to bound)',
         )
         require(
             self.merge.wheelbase_m <= self.vehicle.length_m,

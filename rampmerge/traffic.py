@@ -11,6 +11,7 @@ that every drawn vehicle is in the network at t = 0 exactly as drawn.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -98,40 +99,118 @@ def platoon_vehicles(
     traffic: TrafficConfig,
     vehicle: VehicleConfig,
 ) -> list[VehicleSpec]:
-    """The paper's start: each road's adjusting area filled at a drawn density, all departing at t = 0.
+    """The paper's start: each lane of each road's adjusting area filled at a drawn density, all departing at
+    t = 0.
 
     ``first_lane_length_m`` gives the built length of each route's first lane (netconvert trims edges at
-    junctions, so the adjusting area ends where that lane ends). Ids count from the front: ``main.0`` leads.
+    junctions, so the adjusting area ends where that lane ends). Ids count from the front: ``main.0`` leads main
+    lane 0 (the merge lane), ``ramp.0`` the ramp. With ``geometry.main_lanes`` > 1 each further main lane k gets a
+    draw of its own (the density is per lane, traffic engineering's unit), ids ``main.lane<k>.<rank>``, drawn after
+    the ramp's, so that lane 0 and the ramp hold the same vehicles as the one-lane road of the same seed.
     """
-    check_platoon_count(traffic, geometry.adjusting_length_m)  # before drawing: the count bounds memory
+    check_platoon_count(traffic, geometry.adjusting_length_m, geometry.main_lanes)  # the count bounds memory
+    draws: list[tuple[Origin, int, str]] = [("main", 0, "main")] if traffic.main_road else []
+    draws += [("ramp", 0, "ramp")] if traffic.merge_road else []
+    draws += [("main", k, f"main.lane{k}") for k in range(1, geometry.main_lanes) if traffic.main_road]
     specs: list[VehicleSpec] = []
-    for origin, enabled in (("main", traffic.main_road), ("ramp", traffic.merge_road)):
-        if not enabled:
-            continue
+    if traffic.platoon_start == "interleaved" and traffic.main_road and traffic.merge_road:
+        specs = interleaved_start(rng, geometry.adjusting_length_m, first_lane_length_m, traffic, vehicle)
+        draws = draws[2:]  # main lane 0 and the ramp are drawn; the further main lanes follow as usual
+    for origin, lane, prefix in draws:
         density = rng.uniform(traffic.density_min_veh_per_km, traffic.density_max_veh_per_km)
         n = round(density * geometry.adjusting_length_m / 1000.0)
         end = first_lane_length_m[origin]
         start = max(0.0, end - geometry.adjusting_length_m)
         fronts, speeds = draw_road_platoon(rng, n, start, end, traffic, vehicle)
         for rank, i in enumerate(range(n - 1, -1, -1)):
-            specs.append(VehicleSpec(f"{origin}.{rank}", origin, 0.0, float(fronts[i]), float(speeds[i])))
+            specs.append(VehicleSpec(f"{prefix}.{rank}", origin, 0.0, float(fronts[i]), float(speeds[i]), lane))
+    return specs
+
+
+def max_insertion_speed_mps(gap_m: float, leader_speed_mps: float, vehicle: VehicleConfig, margin_mps: float) -> float:
+    """The fastest follower whose :func:`insertion_gap_m` (at its speed + ``margin_mps``) fits in the net gap
+    ``gap_m`` behind a leader at ``leader_speed_mps``: the headway term alone while the follower is not faster,
+    else the root of w T + (w^2 - v_l^2) / (2 b) = gap (b: the comfortable deceleration)."""
+    b, tau = vehicle.decel_mps2, vehicle.headway_s
+    gap = max(gap_m, 0.0)
+    w = gap / tau
+    if w > leader_speed_mps:
+        w = -b * tau + math.sqrt(b * b * tau * tau + 2.0 * b * gap + leader_speed_mps * leader_speed_mps)
+    return max(0.0, w - margin_mps)
+
+
+def interleaved_start(
+    rng: np.random.Generator,
+    adjusting_m: float,
+    first_lane_length_m: dict[Origin, float],
+    traffic: TrafficConfig,
+    vehicle: VehicleConfig,
+) -> list[VehicleSpec]:
+    """``traffic.platoon_start = "interleaved"``: main lane 0 and the ramp drawn as one virtual platoon.
+
+    Each road's count is drawn as in the paper's start; the order of the roads along the projected coordinate is a
+    random interleaving; every projected gap is at least the standstill gap plus ``traffic.insertion_margin_m``
+    (the free length split by a flat Dirichlet); and each speed, drawn as usual, is lowered front to back until
+    the gap to both its virtual leader (the vehicle ahead in projection) and its physical one (ahead on its own
+    road) is insertion-safe (:func:`max_insertion_speed_mps`). So CACC meets no overlap and no gap it must brake
+    hard to open; at the paper's densities the platoon starts slower than U(12, 18) m/s, because the two roads'
+    vehicles share one platoon's length. Ids as in the paper's start (``main.0``, ``ramp.0`` lead their roads)."""
+    counts = {}
+    for origin in ("main", "ramp"):
+        density = rng.uniform(traffic.density_min_veh_per_km, traffic.density_max_veh_per_km)
+        counts[origin] = round(density * adjusting_m / 1000.0)
+    n = counts["main"] + counts["ramp"]
+    if n == 0:
+        return []
+    roads = rng.permutation(np.array(["main"] * counts["main"] + ["ramp"] * counts["ramp"]))
+    spacing = vehicle.length_m + vehicle.min_gap_m + traffic.insertion_margin_m
+    area_m = min(adjusting_m, first_lane_length_m["main"], first_lane_length_m["ramp"])  # within both first lanes
+    slack = area_m - vehicle.length_m - spacing * (n - 1)
+    if slack < 0:
+        raise ConfigError(
+            "traffic.density_max_veh_per_km",
+            traffic.density_max_veh_per_km,
+            f"a density at which both roads' {n} vehicles fit in one virtual platoon of {adjusting_m:.0f} m",
+        )
+    pieces = rng.dirichlet(np.ones(n + 1)) * slack
+    # distance of each front before P, front vehicle first
+    before_p = np.cumsum(np.concatenate(([pieces[0]], spacing + pieces[1:-1])))
+    speeds = rng.uniform(traffic.initial_speed_min_mps, traffic.initial_speed_max_mps, n)
+    margin = traffic.insertion_speed_margin_mps
+    last_of: dict[str, int] = {}
+    for i in range(n):
+        for lead in (i - 1, last_of.get(str(roads[i]), -1)):
+            if lead >= 0:
+                gap = before_p[i] - before_p[lead] - spacing
+                speeds[i] = min(speeds[i], max_insertion_speed_mps(gap, float(speeds[lead]), vehicle, margin))
+        last_of[str(roads[i])] = i
+    specs: list[VehicleSpec] = []
+    rank = {"main": 0, "ramp": 0}
+    for i in range(n):
+        origin: Origin = "main" if roads[i] == "main" else "ramp"
+        pos = first_lane_length_m[origin] - float(before_p[i])
+        specs.append(VehicleSpec(f"{origin}.{rank[origin]}", origin, 0.0, pos, float(speeds[i])))
+        rank[origin] += 1
     return specs
 
 
 def inflow_vehicles(
-    rng: np.random.Generator, duration_s: float, step_length_s: float, traffic: TrafficConfig
+    rng: np.random.Generator, duration_s: float, step_length_s: float, traffic: TrafficConfig, main_lanes: int = 1
 ) -> list[VehicleSpec]:
-    """Beyond the paper: Poisson arrivals at the start of each road over the whole run.
+    """Beyond the paper: Poisson arrivals at the start of each lane of each road over the whole run.
 
-    Vehicles depart at position 0 with a drawn speed; SUMO delays an arrival that would be unsafe. A
-    duration whose expected arrivals exceed ``MAX_VEHICLES_PER_RUN`` is refused before any is drawn.
+    Vehicles depart at position 0 with a drawn speed; SUMO delays an arrival that would be unsafe. Main lane k > 0
+    has a stream of its own (ids ``main.lane<k>.<i>``), drawn after the ramp's, so that lane 0 and the ramp carry
+    the same arrivals as the one-lane road of the same seed. A duration whose expected arrivals exceed
+    ``MAX_VEHICLES_PER_RUN`` is refused before any is drawn.
     """
-    check_inflow_count(traffic, duration_s)
+    check_inflow_count(traffic, duration_s, main_lanes=main_lanes)
+    draws: list[tuple[Origin, int, str]] = [("main", 0, "main")] if traffic.main_road else []
+    draws += [("ramp", 0, "ramp")] if traffic.merge_road else []
+    draws += [("main", k, f"main.lane{k}") for k in range(1, main_lanes) if traffic.main_road]
     specs: list[VehicleSpec] = []
     rate_per_s = traffic.inflow_veh_per_h / 3600.0
-    for origin, enabled in (("main", traffic.main_road), ("ramp", traffic.merge_road)):
-        if not enabled:
-            continue
+    for origin, lane, prefix in draws:
         t, k = 0.0, 0
         while True:
             t += rng.exponential(1.0 / rate_per_s)
@@ -139,7 +218,7 @@ def inflow_vehicles(
                 break
             speed = rng.uniform(traffic.initial_speed_min_mps, traffic.initial_speed_max_mps)
             depart_s = round(round(t / step_length_s) * step_length_s, 6)  # departures happen on step boundaries
-            specs.append(VehicleSpec(f"{origin}.{k}", origin, depart_s, 0.0, float(speed)))
+            specs.append(VehicleSpec(f"{prefix}.{k}", origin, depart_s, 0.0, float(speed), lane))
             k += 1
     specs.sort(key=lambda s: (s.depart_s, s.vehicle_id))
     return specs

@@ -41,6 +41,19 @@ class VehicleConfig:
     """How to map the paper's CACC gain table onto SUMO's modes: "sumo-defaults" or "paper-literal"."""
     emission_class: str = "HBEFA4/PC_petrol_Euro-4"
     """SUMO emission class, for fuel/CO2 reporting beside the paper's a^2 proxy."""
+    # SUMO's SL2015 sublane lane changing, which moves the vehicles SUMO drives (the main road's, and a ramp
+    # vehicle's after its hand-back at O) between main lanes. The defaults are SUMO's own (1.28), written out so
+    # that a run's vehicle type says what it used and a study can vary them; the paper has one main lane.
+    lc_strategic: float = 1.0
+    """SUMO's ``lcStrategic``: eagerness to change lanes to follow the route (0 .. 100; -1: never strategically)."""
+    lc_cooperative: float = 1.0
+    """SUMO's ``lcCooperative``: willingness to change lanes to let another vehicle in (0 .. 1)."""
+    lc_speed_gain: float = 1.0
+    """SUMO's ``lcSpeedGain``: eagerness to change lanes to drive faster (0 .. 100)."""
+    lc_keep_right: float = 1.0
+    """SUMO's ``lcKeepRight``: eagerness to return to the right lane (0 .. 100)."""
+    lc_assertive: float = 1.0
+    """SUMO's ``lcAssertive``: > 1 accepts smaller gaps when changing lanes (1 .. 10)."""
 
     def __post_init__(self) -> None:
         # Upper bounds are physical: what any road vehicle can be or do, no tighter (a study may go to the edge).
@@ -56,6 +69,17 @@ class VehicleConfig:
         ):
             value = getattr(self, name)
             require(0 < value <= high, f"vehicle.{name}", value, f"0 < value <= {high:g} ({why})")
+        require(
+            self.lc_strategic == -1.0 or 0 <= self.lc_strategic <= 100.0,
+            "vehicle.lc_strategic",
+            self.lc_strategic,
+            "-1 (never) or 0 .. 100",
+        )
+        require(0 <= self.lc_cooperative <= 1.0, "vehicle.lc_cooperative", self.lc_cooperative, "0 .. 1")
+        for name in ("lc_speed_gain", "lc_keep_right"):
+            value = getattr(self, name)
+            require(0 <= value <= 100.0, f"vehicle.{name}", value, "0 .. 100")
+        require(1.0 <= self.lc_assertive <= 10.0, "vehicle.lc_assertive", self.lc_assertive, "1 .. 10")
         # A standstill gap beyond ~2 car lengths is not a gap a driver or CACC keeps in a queue.
         require(0 <= self.min_gap_m <= 10.0, "vehicle.min_gap_m", self.min_gap_m, "0 .. 10")
         require(
@@ -85,14 +109,20 @@ class VehicleConfig:
         return cacc_gains(self.cacc_gain_reading, self.speed_gain_k1)
 
 
+#: An emergency brake is a step that decelerates harder than ``vehicle.decel_mps2`` by more than this (m/s^2): the
+#: tolerance keeps a CACC answer exactly at the comfortable limit, rounded in SUMO's arithmetic, from counting.
+EMERGENCY_BRAKE_TOLERANCE_MPS2 = 1e-6
+
+
 TrafficMode = Literal["platoon", "inflow"]
+PlatoonStart = Literal["independent", "interleaved"]
 
 
 @dataclass(frozen=True)
 class TrafficConfig:
     """How vehicles enter an episode.
 
-    ``platoon`` (the paper): at t = 0, each road's adjusting area holds round(rho * L_a) vehicles,
+    ``platoon`` (the paper): at t = 0, each lane of each road's adjusting area holds round(rho * L_a) vehicles,
     rho ~ U(density_min, density_max), with speeds ~ U(initial_speed_min, initial_speed_max) and positions
     uniform subject to a gap that SUMO's insertion check accepts. ``inflow`` (beyond the paper): vehicles
     enter at the start of each road as a Poisson stream; statistics start after ``warmup_s``.
@@ -101,14 +131,18 @@ class TrafficConfig:
     mode: TrafficMode = "platoon"
     """"platoon" (paper) or "inflow"."""
     density_min_veh_per_km: float = 28.0
-    """rho_min per road over the adjusting area (paper: 28 veh/km)."""
+    """rho_min per lane over the adjusting area (paper: 28 veh/km; each main lane and the ramp draw their own)."""
     density_max_veh_per_km: float = 35.0
-    """rho_max per road over the adjusting area (paper: 35 veh/km)."""
+    """rho_max per lane over the adjusting area (paper: 35 veh/km)."""
     initial_speed_min_mps: float = 12.0
     """Lower bound of the initial speed draw. The paper says U(v_min, v_max) = U(0, 25); its authors' code
     draws 15 +- 3 m/s, which we follow (a standing start at 0 m/s next to 25 m/s is not a merge scenario)."""
     initial_speed_max_mps: float = 18.0
     """Upper bound of the initial speed draw (authors' code: 18 m/s)."""
+    platoon_start: PlatoonStart = "independent"
+    """Platoon mode: ``"independent"`` (the paper's: each road drawn on its own, so the virtual platoon may start
+    with overlapping members) or ``"interleaved"`` (main lane 0 and the ramp drawn as one virtual platoon with
+    insertion-safe projected gaps and speeds; :func:`rampmerge.traffic.interleaved_start`)."""
     main_road: bool = True
     """Place vehicles on the main road."""
     merge_road: bool = True
@@ -119,7 +153,7 @@ class TrafficConfig:
     """The insertion gap is computed as if the follower were this much faster (m/s): SUMO's CACC insertion
     check is stepwise and needs up to ~3.4 m more than the smooth formula (see rampmerge.traffic)."""
     inflow_veh_per_h: float = 900.0
-    """Inflow mode only: mean arrivals per hour and road."""
+    """Inflow mode only: mean arrivals per hour and lane (the ramp's and each main lane's)."""
     warmup_s: float = 60.0
     """Inflow mode only: time before statistics (summary, objective terms) are collected."""
 
@@ -186,30 +220,35 @@ class TrafficConfig:
 MAX_VEHICLES_PER_RUN = 10_000
 
 
-def check_inflow_count(traffic: TrafficConfig, duration_s: float, limit: int = MAX_VEHICLES_PER_RUN) -> None:
+def check_inflow_count(
+    traffic: TrafficConfig, duration_s: float, limit: int = MAX_VEHICLES_PER_RUN, main_lanes: int = 1
+) -> None:
     """Refuse an inflow run whose expected arrivals exceed ``limit`` (the rate is bounded by lane capacity
-    already, so the duration is what makes the count too large)."""
-    roads = int(traffic.main_road) + int(traffic.merge_road)
-    longest_s = limit * 3600.0 / (roads * traffic.inflow_veh_per_h)
+    already, so the duration is what makes the count too large). Each main lane and the ramp has a stream."""
+    lanes = main_lanes * int(traffic.main_road) + int(traffic.merge_road)
+    longest_s = limit * 3600.0 / (lanes * traffic.inflow_veh_per_h)
     require(
         duration_s <= longest_s,
         "sim.duration_s",
         duration_s,
-        f"<= {longest_s:.0f} s at traffic.inflow_veh_per_h = {traffic.inflow_veh_per_h:g} on {roads} road(s) "
+        f"<= {longest_s:.0f} s at traffic.inflow_veh_per_h = {traffic.inflow_veh_per_h:g} on {lanes} lane(s) "
         f"(a run creates at most {limit} vehicles)",
     )
 
 
-def check_platoon_count(traffic: TrafficConfig, adjusting_length_m: float, limit: int = MAX_VEHICLES_PER_RUN) -> None:
+def check_platoon_count(
+    traffic: TrafficConfig, adjusting_length_m: float, main_lanes: int = 1, limit: int = MAX_VEHICLES_PER_RUN
+) -> None:
     """Refuse a platoon start with more than ``limit`` vehicles at the densest draw (the density is bounded by
-    jam density already, so the adjusting area is what makes the count too large)."""
-    roads = int(traffic.main_road) + int(traffic.merge_road)
-    n = roads * round(traffic.density_max_veh_per_km * adjusting_length_m / 1000.0)
-    longest_m = limit * 1000.0 / (roads * traffic.density_max_veh_per_km)
+    jam density already, so the adjusting area is what makes the count too large). The density is per lane:
+    ``main_lanes`` main lanes and the ramp's one."""
+    lanes = main_lanes * int(traffic.main_road) + int(traffic.merge_road)
+    n = lanes * round(traffic.density_max_veh_per_km * adjusting_length_m / 1000.0)
+    longest_m = limit * 1000.0 / (lanes * traffic.density_max_veh_per_km)
     require(
         n <= limit,
         "geometry.adjusting_length_m",
         adjusting_length_m,
         f"<= {longest_m:.0f} m at traffic.density_max_veh_per_km = {traffic.density_max_veh_per_km:g} on "
-        f"{roads} road(s) (a run creates at most {limit} vehicles)",
+        f"{lanes} lane(s) (a run creates at most {limit} vehicles)",
     )

@@ -122,6 +122,7 @@ FILES: dict[str, Callable[[], bytes | str]] = {
     "radar.toml": lambda: SHORT + "[beliefs.sensor]\nrange_m = 1e4\n",
     "old_mode.toml": lambda: SHORT + '[beliefs]\nmode = "v2x-enhanced"\n',
     "sumo_leaders_tp.toml": lambda: SHORT + '[merge]\ncontroller = "cacc-tp"\n[cacc]\nleaders = "sumo"\n',
+    "sumo_leaders_comfort.toml": lambda: SHORT + '[cacc]\nleaders = "sumo"\nvirtual_leader_braking = "comfort"\n',
     "region.toml": lambda: SHORT + '[beliefs]\ntalk_region = "everywhere"\n',
     "listen.toml": lambda: SHORT + '[beliefs]\nmode = "v2x"\ninterferers_listen = "yes"\n',
     "short.toml": lambda: SHORT,
@@ -210,6 +211,9 @@ CASES: dict[str, Case] = {
     "radar beyond any radar": Case(run("radar.toml"), "beliefs.sensor.range_m", ("radar.toml",)),
     "old beliefs.mode": Case(run("old_mode.toml"), "beliefs.mode", ("old_mode.toml",)),
     "SUMO leaders with CACC-TP": Case(run("sumo_leaders_tp.toml"), "cacc.leaders", ("sumo_leaders_tp.toml",)),
+    "comfort braking without virtual leaders": Case(
+        run("sumo_leaders_comfort.toml"), "cacc.virtual_leader_braking", ("sumo_leaders_comfort.toml",)
+    ),
     "unknown talk region": Case(run("region.toml"), "beliefs.talk_region", ("region.toml",)),
     "interferers_listen not a bool": Case(run("listen.toml"), "beliefs.interferers_listen", ("listen.toml",)),
     # the seed

@@ -166,12 +166,12 @@ class BeliefSet:
         """Every row as a :class:`Belief`, in set order (for reading and tests, not for the control loop)."""
         return [self.row(i) for i in range(len(self))]
 
-    def index_ahead(self, projected_m: float, exclude_id: str) -> int:
-        """The row with the smallest projected coordinate strictly ahead of ``projected_m`` (not ``exclude_id``),
-        or -1."""
+    def index_ahead(self, projected_m: float, exclude_id: str, among: np.ndarray | None = None) -> int:
+        """The row with the smallest projected coordinate strictly ahead of ``projected_m`` (not ``exclude_id``;
+        only rows where the mask ``among`` is true, when given), or -1."""
         i = int(np.searchsorted(self.projected_m, projected_m, side="right"))
         n = len(self)
-        while i < n and self.vehicle_id[i] == exclude_id:
+        while i < n and (self.vehicle_id[i] == exclude_id or (among is not None and not among[i])):
             i += 1
         return i if i < n else -1
 
@@ -179,6 +179,10 @@ class BeliefSet:
         """:meth:`index_ahead` as a row (None: nobody believed ahead)."""
         i = self.index_ahead(projected_m, exclude_id)
         return None if i < 0 else self.row(i)
+
+    def where(self, mask: np.ndarray) -> BeliefSet:
+        """The rows where ``mask`` is true, in set order, with the same instant and sensed leader."""
+        return replace(self, **{name: getattr(self, name)[mask] for name in COLUMNS})
 
     def others(self, vehicle_id: str) -> np.ndarray:
         """Mask of the rows that are not ``vehicle_id``."""

@@ -1,7 +1,8 @@
 """CACC on beliefs: choose the believed leader and form SUMO's follow request. Pure (no SUMO).
 
 The leader is the nearest believed vehicle ahead in the projected coordinate, which may drive on the
-other road (virtual platooning). Gaps use SUMO's convention: leader rear minus own front minus own minGap,
+other road (virtual platooning); on a multi-lane main road, the nearest one sharing a lane with the follower
+(:mod:`rampmerge.control.lane_platoons`). Gaps use SUMO's convention: leader rear minus own front minus own minGap,
 which is what ``vehicle.getLeader`` reports and what ``getFollowSpeed`` expects.
 """
 
@@ -9,7 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from rampmerge.beliefs.state import BeliefSet
+from rampmerge.control.lane_platoons import RAMP_ROADS
 
 
 @dataclass(frozen=True, slots=True)
@@ -19,15 +23,35 @@ class FollowRequest:
     gap_m: float
     leader_speed_mps: float
     leader_id: str
+    leader_road: str = ""
+    """The leader's believed road ("": not known)."""
+    leader_projected_m: float = float("nan")
+    """The leader's believed front in the projected coordinate (NaN: not known)."""
 
 
-def follow_request(ego_id: str, ego_projected_m: float, min_gap_m: float, beliefs: BeliefSet) -> FollowRequest | None:
-    """The follow request for the believed leader, or ``None`` when no vehicle is believed ahead (free flow)."""
-    i = beliefs.index_ahead(ego_projected_m, ego_id)
+def follow_request(
+    ego_id: str, ego_projected_m: float, min_gap_m: float, beliefs: BeliefSet, among: np.ndarray | None = None
+) -> FollowRequest | None:
+    """The follow request for the believed leader, or ``None`` when no vehicle is believed ahead (free flow).
+
+    ``among``: a mask of the belief rows that may lead (on a multi-lane road, those sharing a lane with the ego:
+    :func:`rampmerge.control.lane_platoons.shares_a_lane`); None: every row."""
+    i = beliefs.index_ahead(ego_projected_m, ego_id, among)
     if i < 0:
         return None
-    gap = float(beliefs.projected_m[i]) - float(beliefs.length_m[i]) - ego_projected_m - min_gap_m
-    return FollowRequest(gap, float(beliefs.speed_mps[i]), str(beliefs.vehicle_id[i]))
+    front = float(beliefs.projected_m[i])
+    gap = front - float(beliefs.length_m[i]) - ego_projected_m - min_gap_m
+    return FollowRequest(gap, float(beliefs.speed_mps[i]), str(beliefs.vehicle_id[i]), str(beliefs.road[i]), front)
+
+
+def comfort_bounded(request: FollowRequest, ego_road: str, ego_projected_m: float, x_p_m: float) -> bool:
+    """Whether ``cacc.virtual_leader_braking = "comfort"`` bounds the answer to this request: the leader is
+    virtual (believed on the other road: one of ego and leader on the merge road or the acceleration lane, the
+    other on the main road) and both are before P (projected coordinate ``x_p_m``), where they cannot collide."""
+    if not request.leader_road:
+        return False
+    virtual = (request.leader_road in RAMP_ROADS) != (ego_road in RAMP_ROADS)
+    return virtual and ego_projected_m < x_p_m and request.leader_projected_m < x_p_m
 
 
 #: The radar overrides V2X when it sees a same-lane vehicle this much nearer than the believed leader (m).

@@ -11,6 +11,7 @@ from typing import Literal
 
 CaccGainReading = Literal["sumo-defaults", "paper-literal"]
 LeaderRule = Literal["projected", "sumo"]
+VirtualLeaderBraking = Literal["emergency", "comfort"]
 
 
 @dataclass(frozen=True)
@@ -63,3 +64,10 @@ class CaccConfig:
     within SUMO's look-ahead, the end of a lane that does not continue), chosen from the beliefs; CACC is asked about
     each and the minimum applies (:mod:`rampmerge.control.leaders`). With perfect beliefs and ``sim.safety_net =
     false`` it reproduces native SUMO (``tests/test_native_parity.py``)."""
+    virtual_leader_braking: VirtualLeaderBraking = "emergency"
+    """How hard a vehicle may brake for a *virtual* leader (one on the other road) while both are before P, where
+    they cannot collide. ``"emergency"`` (default, the paper as written): CACC's full authority, so a new virtual
+    leader at a short or negative projected gap (the platoon start draws the two roads independently) is answered
+    at the emergency deceleration. ``"comfort"``: the command decelerates at most ``vehicle.decel_mps2``, and the
+    virtual gap closes within comfort limits before P; a physical leader keeps the full braking authority. The
+    paper leaves the formation open; docs/reference.md, "Forming the virtual platoon"."""

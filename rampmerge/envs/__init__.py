@@ -11,8 +11,9 @@ The slot protocol and its implementations, which PPO drives (:mod:`rampmerge.rl`
 
 The faces, for other libraries (need the ``envs`` extra: gymnasium, pettingzoo; see docs/rl.md):
 
-* :class:`~rampmerge.envs.gym_env.MergeEnv`: single agent, registered as ``rampmerge/Merge-v0`` on import
-  (``import rampmerge.envs; gymnasium.make("rampmerge/Merge-v0")``), as highway-env registers its ids;
+* :class:`~rampmerge.envs.gym_env.MergeEnv`: single agent, registered as ``rampmerge/Merge-v0`` (the paper's road)
+  and ``rampmerge/MergeMultiLane-v0`` (three main lanes) on import (``import rampmerge.envs;
+  gymnasium.make("rampmerge/Merge-v0")``), as highway-env registers its ids;
 * :class:`~rampmerge.envs.parallel.MergeParallelEnv`: every merging vehicle under takeover is an agent;
 * :class:`~rampmerge.envs.core.MergeCore`: one ``SumoMergeEnv`` in its own spawned process (libsumo runs one
   simulation per process).
@@ -29,7 +30,15 @@ import importlib.util
 from typing import Any
 
 ENV_ID = "rampmerge/Merge-v0"
-"""The Gymnasium id of :class:`MergeEnv`."""
+"""The Gymnasium id of :class:`MergeEnv` on the paper's road."""
+
+ENV_IDS: dict[str, dict[str, Any]] = {
+    ENV_ID: {},
+    "rampmerge/MergeMultiLane-v0": {"geometry": {"main_lanes": 3}},
+}
+"""One Gymnasium id per road family, each with the config tables it sets over the embedded defaults (the
+constructor's ``family``): the paper's road, and three main lanes (per-lane leaders, docs/reference.md "Several main
+lanes"). ``gymnasium.make(id, config={...})`` puts the caller's tables over the family's."""
 
 _FACES = {"MergeEnv": "rampmerge.envs.gym_env", "MergeParallelEnv": "rampmerge.envs.parallel"}
 
@@ -41,8 +50,10 @@ if all(importlib.util.find_spec(name) is not None for name in ("gymnasium", "pet
     from rampmerge.envs.gym_env import MergeEnv
     from rampmerge.envs.parallel import MergeParallelEnv
 
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="rampmerge.envs.gym_env:MergeEnv")
+    for _id, _tables in ENV_IDS.items():
+        if _id not in gymnasium.registry:
+            kwargs = {"family": _tables} if _tables else {}
+            gymnasium.register(id=_id, entry_point="rampmerge.envs.gym_env:MergeEnv", kwargs=kwargs)
 
 
 def __getattr__(name: str) -> Any:
@@ -51,4 +62,4 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["ENV_ID", "MergeEnv", "MergeParallelEnv"]
+__all__ = ["ENV_ID", "ENV_IDS", "MergeEnv", "MergeParallelEnv"]

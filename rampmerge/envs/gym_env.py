@@ -122,7 +122,8 @@ class MergeEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``lateral_only``: steer only (1-D action); ``render_mode``: None or ``"rgb_array"``; ``env_config``: the
     RL view (:class:`~rampmerge.envs.sumo_env.SumoEnvConfig` or its mapping; ``n_slots`` is forced to 1);
     ``width_px``, ``height_px``: the rendered frame's size (default
-    :data:`~rampmerge.render.scene.DEFAULT_SIZE_PX`).
+    :data:`~rampmerge.render.scene.DEFAULT_SIZE_PX`); ``family``: a road family's config tables, under a mapping
+    ``config``'s (each Gymnasium id of :data:`rampmerge.envs.ENV_IDS` sets its own).
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}  # noqa: RUF012 (Gymnasium's class attribute)
@@ -135,9 +136,10 @@ class MergeEnv(gymnasium.Env[NDArray[np.float32], NDArray[np.float32]]):
         env_config: SumoEnvConfig | Mapping[str, Any] | None = None,
         width_px: int | None = None,
         height_px: int | None = None,
+        family: Mapping[str, Any] | None = None,
     ) -> None:
         check_render_mode(render_mode)
-        self.scenario = resolve_scenario(config, lateral_only)
+        self.scenario = resolve_scenario(config, lateral_only, family)
         self.env_config = resolve_env_config(env_config, n_slots=1)
         self.render_mode = render_mode
         self.width_px, self.height_px = width_px, height_px

@@ -218,7 +218,7 @@ class SumoMergeEnv:
         ep = self._episode
         for i, mv in enumerate(self._slots):
             if mv is not None:
-                obs[i] = ep.takeover.observe(mv, ep.provider.beliefs_of(mv.vehicle_id))[0]
+                obs[i] = ep.takeover.observe(mv, ep.merge_beliefs(ep.provider.beliefs_of(mv.vehicle_id)))[0]
         return obs
 
     def _ramp_done(self) -> bool:
@@ -285,7 +285,7 @@ class SumoMergeEnv:
             timed_out = episode_over or ep.time_s - mv.since_s >= self.env_config.vehicle_timeout_s
             if vid in ep.referee.active and timed_out:
                 ep.release(vid, "timeout")
-            believed = ep.provider.beliefs_of(vid)
+            believed = ep.merge_beliefs(ep.provider.beliefs_of(vid))
             obs, leader, follower = tk.observe(mv, believed)
             next_obs[i] = obs
             st = mv.state

@@ -33,7 +33,14 @@ from rampmerge.beliefs.samples import BeliefSamples
 from rampmerge.beliefs.state import BeliefSet, VehicleState
 from rampmerge.config import ExperimentConfig
 from rampmerge.control.bicycle import lateral_jerk_mps3
-from rampmerge.control.cacc import FollowRequest, follow_request, free_flow_speed_mps, prefers_sensor
+from rampmerge.control.cacc import (
+    FollowRequest,
+    comfort_bounded,
+    follow_request,
+    free_flow_speed_mps,
+    prefers_sensor,
+)
+from rampmerge.control.lane_platoons import RAMP_ROADS, on_merge_lane, shares_a_lane
 from rampmerge.control.leaders import STANDSTILL_MPS, Footprint, footprints, look_ahead_m, view_ahead
 from rampmerge.control.takeover import MergeControl, MergeVehicle
 from rampmerge.nets.build import net_for
@@ -45,6 +52,7 @@ from rampmerge.sim.referee import Referee
 from rampmerge.sim.session import NO_LANE_CHANGE_MODE, SUMO_DEFAULT_LANE_CHANGE_MODE, CollisionRecord, SumoSession
 from rampmerge.sim.wiring import make_beliefs, make_referee, make_takeover
 from rampmerge.traffic import VehicleSpec, inflow_vehicles, platoon_vehicles
+from rampmerge.traffic_config import EMERGENCY_BRAKE_TOLERANCE_MPS2
 
 log = logging.getLogger(__name__)
 
@@ -122,7 +130,9 @@ def resolve_nets(configs: Iterable[ExperimentConfig]) -> None:
 def draw_traffic(config: ExperimentConfig, seeds: RunSeeds, frame: NetFrame) -> list[VehicleSpec]:
     rng = seeds.traffic_rng()
     if config.traffic.mode == "inflow":
-        return inflow_vehicles(rng, config.sim.duration_s, config.sim.step_length_s, config.traffic)
+        return inflow_vehicles(
+            rng, config.sim.duration_s, config.sim.step_length_s, config.traffic, config.geometry.main_lanes
+        )
     lengths = {"main": frame.first_lane_length_m(MAIN_ADJUST), "ramp": frame.first_lane_length_m(RAMP)}
     return platoon_vehicles(rng, config.geometry, lengths, config.traffic, config.vehicle)
 
@@ -174,6 +184,9 @@ class Episode:
         self._last_mode: dict[str, str] = {}
         self._merged: set[str] = set()
         self._removed: set[str] = set()
+        self._braking_hard: set[str] = set()
+        # per vehicle, the leader its last command followed and whether it was virtual (on the other road)
+        self._commanded_leader: dict[str, tuple[str, bool]] = {}
 
     def __enter__(self) -> Episode:
         self.session.__enter__()
@@ -294,7 +307,7 @@ class Episode:
             request = next((r for lv in views for r in lv.requests), None)
         else:
             views = None
-            request = follow_request(vid, s.projected_m, vehicle.min_gap_m, believed)
+            request = follow_request(vid, s.projected_m, vehicle.min_gap_m, believed, self._lane_mates(s, believed))
         use_sensor = prefers_sensor(request, believed, sensor.staleness_threshold_ms)
         if use_sensor != (vid in self._on_sensor):
             session.set_acc_fallback(vid, use_sensor)
@@ -315,7 +328,33 @@ class Episode:
         v_next = session.follow_speed(
             vid, s.speed_mps, request.gap_m, request.leader_speed_mps, vehicle.decel_mps2, request.leader_id
         )
+        if self.config.cacc.virtual_leader_braking == "comfort" and comfort_bounded(
+            request, s.road, s.projected_m, self.config.geometry.x_p_m
+        ):
+            v_next = max(v_next, s.speed_mps - vehicle.decel_mps2 * self.dt)
         return "cacc", request.leader_id, request.gap_m, v_next
+
+    def _lane_mates(self, s: VehicleState, believed: BeliefSet) -> np.ndarray | None:
+        """On a multi-lane main road, the believed vehicles sharing a lane with this one (its leader candidates:
+        :mod:`rampmerge.control.lane_platoons`); None with one main lane, where every vehicle may lead."""
+        geometry = self.config.geometry
+        if geometry.main_lanes == 1:
+            return None
+        return shares_a_lane(
+            s.road, s.y_m, believed.road, believed.y_m, self.config.vehicle.width_m, geometry.lane_width_m,
+            geometry.main_lanes,
+        )  # fmt: skip
+
+    def merge_beliefs(self, believed: BeliefSet) -> BeliefSet:
+        """What a merging vehicle's takeover controller works on: its beliefs, on a multi-lane road only those of
+        the vehicles on lane 0, the lane it merges into (:func:`rampmerge.control.lane_platoons.on_merge_lane`)."""
+        geometry = self.config.geometry
+        if geometry.main_lanes == 1:
+            return believed
+        width = self.config.vehicle.width_m
+        return believed.where(
+            on_merge_lane(believed.road, believed.y_m, width, geometry.lane_width_m, geometry.main_lanes)
+        )
 
     def _sumo_view(self, vid: str, s: VehicleState, believed: BeliefSet) -> list:
         """The lanes and believed leaders native SUMO would look at (``cacc.leaders = "sumo"``)."""
@@ -384,10 +423,14 @@ class Episode:
                 session.set_speed(vid, v_next)
             else:
                 action = None if actions is None else actions.get(vid)
-                self.takeover.command(mv, believed, v_next, action)
+                self.takeover.command(mv, self.merge_beliefs(believed), v_next, action)
                 session.move_to_xy(vid, *self.takeover.front_bumper(mv))
                 mode, steer = mv.mode, mv.steers[-1]
             result.commanded_vehicle_steps += 1
+            self._log_emergency_brake(vid, s)
+            leader = truth.get(leader_id) if leader_id else None
+            virtual = leader is not None and (leader.road in RAMP_ROADS) != (s.road in RAMP_ROADS)
+            self._commanded_leader[vid] = (leader_id, virtual)
             if self._last_mode.get(vid, mode) != mode:
                 result.events.append((t, "mode_switch", vid, leader_id, f"{self._last_mode[vid]}->{mode}"))
             self._last_mode[vid] = mode
@@ -402,6 +445,19 @@ class Episode:
                 )
             )  # fmt: skip
         result.vehicle_steps += len(truth)
+
+    def _log_emergency_brake(self, vid: str, s: VehicleState) -> None:
+        """An ``emergency_brake`` event where the step just realised starts braking harder than the comfortable
+        deceleration (the onsets ``summary.csv`` counts from the trajectories), with the leader the command that
+        caused it followed and whether that leader was virtual (on the other road: no physical conflict yet)."""
+        hard = s.accel_mps2 < -(self.config.vehicle.decel_mps2 + EMERGENCY_BRAKE_TOLERANCE_MPS2)
+        if hard and vid not in self._braking_hard:
+            leader_id, virtual = self._commanded_leader.get(vid, ("", False))
+            kind = "virtual leader" if virtual else "physical leader" if leader_id else "no leader"
+            self.result.events.append(
+                (self.time_s, "emergency_brake", vid, leader_id, f"{-s.accel_mps2:.2f} m/s^2, {kind}")
+            )
+        (self._braking_hard.add if hard else self._braking_hard.discard)(vid)
 
     def release(self, vehicle_id: str, outcome: str) -> MergeVehicle:
         """End a taken-over vehicle's control and take it out of SUMO (the RL environment's time limit)."""

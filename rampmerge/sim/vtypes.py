@@ -11,7 +11,8 @@ VTYPE_ID = "cacc"
 
 
 def vtype_attributes(vehicle: VehicleConfig, geometry: RampGeometry) -> dict[str, str]:
-    """SUMO attributes: native CACC car following, SL2015 sublane lane changing, no random draws.
+    """SUMO attributes: native CACC car following, SL2015 sublane lane changing (its ``lc*`` parameters from the
+    config), no random draws.
 
     ``speedFactor`` = v_d / lane limit with ``speedDev`` 0, because SUMO's CACC cruises at
     lane limit x speedFactor and would otherwise draw a per-vehicle factor behind the seed's back.
@@ -33,6 +34,11 @@ def vtype_attributes(vehicle: VehicleConfig, geometry: RampGeometry) -> dict[str
         "speedDev": "0",
         "tau": repr(vehicle.headway_s),
         "emissionClass": vehicle.emission_class,
+        "lcStrategic": repr(vehicle.lc_strategic),
+        "lcCooperative": repr(vehicle.lc_cooperative),
+        "lcSpeedGain": repr(vehicle.lc_speed_gain),
+        "lcKeepRight": repr(vehicle.lc_keep_right),
+        "lcAssertive": repr(vehicle.lc_assertive),
     }
     attrs.update(vehicle.gains.sumo_attributes())
     return attrs

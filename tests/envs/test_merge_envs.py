@@ -50,6 +50,26 @@ def test_registered_on_import() -> None:
     assert rampmerge.envs.MergeEnv is MergeEnv
 
 
+def test_the_multi_lane_family_has_its_own_id_and_keeps_the_callers_tables() -> None:
+    assert set(rampmerge.envs.ENV_IDS) <= set(gymnasium.registry)
+    env = gymnasium.make("rampmerge/MergeMultiLane-v0", config=SHORT)
+    try:
+        scenario = env.unwrapped.scenario
+        assert scenario.geometry.main_lanes == 3  # the family's table
+        assert scenario.sim.duration_s == SHORT["sim"]["duration_s"]  # and the caller's over it
+        obs, _ = env.reset(seed=3)
+        assert env.observation_space.contains(obs)
+        obs, *_ = env.step(env.action_space.sample())
+        assert np.isfinite(obs).all()
+    finally:
+        env.close()
+    paper = gymnasium.make(ENV_ID, config=SHORT)
+    try:
+        assert paper.unwrapped.scenario.geometry.main_lanes == 1
+    finally:
+        paper.close()
+
+
 def test_gymnasium_env_checker_passes(gym_env) -> None:
     with warnings.catch_warnings():
         # the physical-unit action box and the unbounded observation are deliberate (docs/rl.md)
