@@ -34,20 +34,19 @@ from rampmerge.beliefs.state import BeliefSet, VehicleState
 from rampmerge.config import ExperimentConfig
 from rampmerge.control.bicycle import lateral_jerk_mps3
 from rampmerge.control.cacc import (
-    FollowRequest,
     comfort_bounded,
     follow_request,
     free_flow_speed_mps,
     prefers_sensor,
 )
-from rampmerge.control.lane_platoons import RAMP_ROADS, on_merge_lane, shares_a_lane
-from rampmerge.control.leaders import STANDSTILL_MPS, Footprint, footprints, look_ahead_m, view_ahead
+from rampmerge.control.lane_platoons import RAMP_ROADS
 from rampmerge.control.takeover import MergeControl, MergeVehicle
 from rampmerge.nets.build import net_for
 from rampmerge.nets.check import check_net_matches
 from rampmerge.nets.frame import NetFrame, load_frame
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
 from rampmerge.seeding import RunSeeds
+from rampmerge.sim.following import lane_mates, merge_view, sumo_rule_speed, sumo_view
 from rampmerge.sim.referee import Referee
 from rampmerge.sim.session import NO_LANE_CHANGE_MODE, SUMO_DEFAULT_LANE_CHANGE_MODE, CollisionRecord, SumoSession
 from rampmerge.sim.wiring import make_beliefs, make_referee, make_takeover
@@ -303,11 +302,13 @@ class Episode:
         whether the vehicle degrades to ACC on it (SUMO's ACC model then answers the follow request)."""
         vehicle, sensor, session = self.config.vehicle, self.config.beliefs.sensor, self.session
         if self.config.cacc.leaders == "sumo" and s.lane_id in self.frame.lanes:
-            views = self._sumo_view(vid, s, believed)
+            views = sumo_view(self.config, self.frame, vid, s, believed)
             request = next((r for lv in views for r in lv.requests), None)
         else:
             views = None
-            request = follow_request(vid, s.projected_m, vehicle.min_gap_m, believed, self._lane_mates(s, believed))
+            request = follow_request(
+                vid, s.projected_m, vehicle.min_gap_m, believed, lane_mates(self.config, s, believed)
+            )
         use_sensor = prefers_sensor(request, believed, sensor.staleness_threshold_ms)
         if use_sensor != (vid in self._on_sensor):
             session.set_acc_fallback(vid, use_sensor)
@@ -319,7 +320,8 @@ class Episode:
             )
             return "acc-sensor", sensed.vehicle_id, sensed.gap_m, v_next
         if views is not None:
-            return self._sumo_rule_speed(vid, s, views)
+            taken_over = self.referee is not None and vid in self.referee.active
+            return sumo_rule_speed(vehicle, session, self.dt, self.allowed(s.lane_id), taken_over, vid, s, views)
         if request is None:
             v_next = free_flow_speed_mps(
                 s.speed_mps, vehicle.accel_mps2, self.dt, self.allowed(s.lane_id), vehicle.max_speed_mps
@@ -334,70 +336,9 @@ class Episode:
             v_next = max(v_next, s.speed_mps - vehicle.decel_mps2 * self.dt)
         return "cacc", request.leader_id, request.gap_m, v_next
 
-    def _lane_mates(self, s: VehicleState, believed: BeliefSet) -> np.ndarray | None:
-        """On a multi-lane main road, the believed vehicles sharing a lane with this one (its leader candidates:
-        :mod:`rampmerge.control.lane_platoons`); None with one main lane, where every vehicle may lead."""
-        geometry = self.config.geometry
-        if geometry.main_lanes == 1:
-            return None
-        return shares_a_lane(
-            s.road, s.y_m, believed.road, believed.y_m, self.config.vehicle.width_m, geometry.lane_width_m,
-            geometry.main_lanes,
-        )  # fmt: skip
-
     def merge_beliefs(self, believed: BeliefSet) -> BeliefSet:
-        """What a merging vehicle's takeover controller works on: its beliefs, on a multi-lane road only those of
-        the vehicles on lane 0, the lane it merges into (:func:`rampmerge.control.lane_platoons.on_merge_lane`)."""
-        geometry = self.config.geometry
-        if geometry.main_lanes == 1:
-            return believed
-        width = self.config.vehicle.width_m
-        return believed.where(
-            on_merge_lane(believed.road, believed.y_m, width, geometry.lane_width_m, geometry.main_lanes)
-        )
-
-    def _sumo_view(self, vid: str, s: VehicleState, believed: BeliefSet) -> list:
-        """The lanes and believed leaders native SUMO would look at (``cacc.leaders = "sumo"``)."""
-        vehicle = self.config.vehicle
-        reach = look_ahead_m(
-            s.speed_mps, vehicle.accel_mps2, vehicle.max_speed_mps, vehicle.decel_mps2, vehicle.headway_s, self.dt
-        )
-        ego = Footprint(vid, s.projected_m, s.x_m, s.y_m, vehicle.length_m, s.speed_mps)
-        return view_ahead(
-            self.frame, ego, s.lane_id, s.lane_pos_m, vehicle.width_m, vehicle.min_gap_m, reach,
-            self.config.sim.lateral_resolution_m, footprints(believed, vid),
-        )  # fmt: skip
-
-    def _sumo_rule_speed(self, vid: str, s: VehicleState, views: list) -> tuple:
-        """SUMO's planMove on beliefs: the minimum of CACC's answers over the view's leaders, asked in SUMO's
-        order (CACC's mode state follows the first, nearest one, as natively), and the stop before a dead end.
-
-        A taken-over vehicle does not stop for the acceleration lane's end: its own controller steers it off."""
-        vehicle, session = self.config.vehicle, self.session
-        v = free_flow_speed_mps(
-            s.speed_mps, vehicle.accel_mps2, self.dt, self.allowed(s.lane_id), vehicle.max_speed_mps
-        )
-        binding: FollowRequest | None = None
-        first: FollowRequest | None = None
-        taken_over = self.referee is not None and vid in self.referee.active
-        for lv in views:
-            for r in lv.requests:
-                answer = session.follow_speed(
-                    vid, s.speed_mps, r.gap_m, r.leader_speed_mps, vehicle.decel_mps2, r.leader_id
-                )
-                first = first or r
-                if answer < v:
-                    v, binding = answer, r
-            if lv.stop_m is not None:
-                if not taken_over:
-                    v = min(v, session.stop_speed(vid, s.speed_mps, lv.stop_m))
-                break
-            if lv.may_end and (lv.far or (v <= STANDSTILL_MPS and not lv.leaving_junction)):
-                break
-        shown = binding or first
-        if shown is None:
-            return "free", "", float("nan"), v
-        return "cacc", shown.leader_id, shown.gap_m, v
+        """What a merging vehicle's takeover controller works on (:func:`rampmerge.sim.following.merge_view`)."""
+        return merge_view(self.config, believed)
 
     def actuate(self, actions: Mapping[str, tuple[float, float]] | None = None) -> None:
         """Control and actuation of every vehicle for the current step (steps 4-5)."""
