@@ -92,6 +92,15 @@ def draw_road_platoon(
     )
 
 
+def lane_draws(traffic: TrafficConfig, main_lanes: int) -> list[tuple[Origin, int, str]]:
+    """The lanes that get vehicles, in draw order, as (route, departure lane, id prefix): main lane 0 and the
+    ramp first, then the further main lanes, so that a one-lane road's draws are a multi-lane road's first ones."""
+    draws: list[tuple[Origin, int, str]] = [("main", 0, "main")] if traffic.main_road else []
+    draws += [("ramp", 0, "ramp")] if traffic.merge_road else []
+    draws += [("main", k, f"main.lane{k}") for k in range(1, main_lanes) if traffic.main_road]
+    return draws
+
+
 def platoon_vehicles(
     rng: np.random.Generator,
     geometry: RampGeometry,
@@ -109,9 +118,7 @@ def platoon_vehicles(
     the ramp's, so that lane 0 and the ramp hold the same vehicles as the one-lane road of the same seed.
     """
     check_platoon_count(traffic, geometry.adjusting_length_m, geometry.main_lanes)  # the count bounds memory
-    draws: list[tuple[Origin, int, str]] = [("main", 0, "main")] if traffic.main_road else []
-    draws += [("ramp", 0, "ramp")] if traffic.merge_road else []
-    draws += [("main", k, f"main.lane{k}") for k in range(1, geometry.main_lanes) if traffic.main_road]
+    draws = lane_draws(traffic, geometry.main_lanes)
     specs: list[VehicleSpec] = []
     if traffic.platoon_start == "interleaved" and traffic.main_road and traffic.merge_road:
         specs = interleaved_start(rng, geometry.adjusting_length_m, first_lane_length_m, traffic, vehicle)
@@ -205,9 +212,7 @@ def inflow_vehicles(
     ``MAX_VEHICLES_PER_RUN`` is refused before any is drawn.
     """
     check_inflow_count(traffic, duration_s, main_lanes=main_lanes)
-    draws: list[tuple[Origin, int, str]] = [("main", 0, "main")] if traffic.main_road else []
-    draws += [("ramp", 0, "ramp")] if traffic.merge_road else []
-    draws += [("main", k, f"main.lane{k}") for k in range(1, main_lanes) if traffic.main_road]
+    draws = lane_draws(traffic, main_lanes)
     specs: list[VehicleSpec] = []
     rate_per_s = traffic.inflow_veh_per_h / 3600.0
     for origin, lane, prefix in draws:
