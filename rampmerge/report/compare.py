@@ -245,14 +245,14 @@ def compare_evaluations(a: str | Path, b: str | Path, metrics: list[str] | None 
         if key in sa.columns and key in sb.columns and str(sa[key].tolist()[0]) != str(sb[key].tolist()[0])
     )
     names = _select(metric_columns(ea, eb), metrics)
-    common = sorted(set(ea["seed"]) & set(eb["seed"]))
-    if not common:
-        raise ConfigError("B", str(b), "an evaluation sharing seeds with A (no episode of B pairs with one of A)")
     both = pd.concat(
         [ea[["seed", *names]].assign(**{SIDE: "A"}), eb[["seed", *names]].assign(**{SIDE: "B"})], ignore_index=True
     )
-    table = _paired_table(both, [], names, _pairs(both, []))
+    pairs = _pairs(both, [])
+    if len(pairs) == 0:
+        raise ConfigError("B", str(b), "an evaluation sharing seeds with A (no episode of B pairs with one of A)")
+    table = _paired_table(both, [], names, pairs)
     shown = tuple(m for m in (metrics or EVALUATION_HEADLINE) if m in names)
     return SweepComparison(
-        table=table, cell_keys=(), differs=differs, n_pairs=len(common), n_a=len(ea), n_b=len(eb), metrics=shown
+        table=table, cell_keys=(), differs=differs, n_pairs=len(pairs), n_a=len(ea), n_b=len(eb), metrics=shown
     )
