@@ -101,6 +101,12 @@ def lane_draws(traffic: TrafficConfig, main_lanes: int) -> list[tuple[Origin, in
     return draws
 
 
+def lane_count(rng: np.random.Generator, traffic: TrafficConfig, adjusting_m: float) -> int:
+    """How many vehicles one lane's adjusting area holds at the start: round(rho L_a), rho drawn per lane."""
+    density = rng.uniform(traffic.density_min_veh_per_km, traffic.density_max_veh_per_km)
+    return round(density * adjusting_m / 1000.0)
+
+
 def platoon_vehicles(
     rng: np.random.Generator,
     geometry: RampGeometry,
@@ -124,8 +130,7 @@ def platoon_vehicles(
         specs = interleaved_start(rng, geometry.adjusting_length_m, first_lane_length_m, traffic, vehicle)
         draws = draws[2:]  # main lane 0 and the ramp are drawn; the further main lanes follow as usual
     for origin, lane, prefix in draws:
-        density = rng.uniform(traffic.density_min_veh_per_km, traffic.density_max_veh_per_km)
-        n = round(density * geometry.adjusting_length_m / 1000.0)
+        n = lane_count(rng, traffic, geometry.adjusting_length_m)
         end = first_lane_length_m[origin]
         start = max(0.0, end - geometry.adjusting_length_m)
         fronts, speeds = draw_road_platoon(rng, n, start, end, traffic, vehicle)
@@ -162,10 +167,7 @@ def interleaved_start(
     road) is insertion-safe (:func:`max_insertion_speed_mps`). So CACC meets no overlap and no gap it must brake
     hard to open; at the paper's densities the platoon starts slower than U(12, 18) m/s, because the two roads'
     vehicles share one platoon's length. Ids as in the paper's start (``main.0``, ``ramp.0`` lead their roads)."""
-    counts = {}
-    for origin in ("main", "ramp"):
-        density = rng.uniform(traffic.density_min_veh_per_km, traffic.density_max_veh_per_km)
-        counts[origin] = round(density * adjusting_m / 1000.0)
+    counts = {origin: lane_count(rng, traffic, adjusting_m) for origin in ("main", "ramp")}
     n = counts["main"] + counts["ramp"]
     if n == 0:
         return []

@@ -7,7 +7,7 @@ from it and :mod:`rampmerge.sim.vtypes` writes the vehicle type for SUMO.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from rampmerge.config_io import require
 from rampmerge.control.cacc_config import CaccGainReading, CaccGains, cacc_gains
@@ -112,6 +112,12 @@ class VehicleConfig:
 #: An emergency brake is a step that decelerates harder than ``vehicle.decel_mps2`` by more than this (m/s^2): the
 #: tolerance keeps a CACC answer exactly at the comfortable limit, rounded in SUMO's arithmetic, from counting.
 EMERGENCY_BRAKE_TOLERANCE_MPS2 = 1e-6
+
+
+def braking_hard(accel_mps2: Any, decel_mps2: float) -> Any:
+    """Whether a step's acceleration (a scalar, an array or a column) brakes harder than the comfortable
+    ``decel_mps2``: the emergency-brake rule of ``summary.csv`` and ``events.csv``."""
+    return accel_mps2 < -(decel_mps2 + EMERGENCY_BRAKE_TOLERANCE_MPS2)
 
 
 TrafficMode = Literal["platoon", "inflow"]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rampmerge.beliefs.state import BeliefSet
-from rampmerge.control.lane_platoons import RAMP_ROADS
+from rampmerge.control.lane_platoons import on_other_roads
 
 
 @dataclass(frozen=True, slots=True)
@@ -50,7 +50,7 @@ def comfort_bounded(request: FollowRequest, ego_road: str, ego_projected_m: floa
     other on the main road) and both are before P (projected coordinate ``x_p_m``), where they cannot collide."""
     if not request.leader_road:
         return False
-    virtual = (request.leader_road in RAMP_ROADS) != (ego_road in RAMP_ROADS)
+    virtual = on_other_roads(request.leader_road, ego_road)
     return virtual and ego_projected_m < x_p_m and request.leader_projected_m < x_p_m
 
 

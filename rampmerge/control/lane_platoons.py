@@ -29,6 +29,12 @@ RAMP_ROADS = ("MERGE", "MERGING")
 _OVERLAP_EPS_M = 1e-3
 
 
+def on_other_roads(road_a: str, road_b: str) -> bool:
+    """Whether two believed roads are the two sides of the merge (one the ramp or the acceleration lane, the other
+    the main road): a leader there is *virtual*, met only in the projected coordinate."""
+    return (road_a in RAMP_ROADS) != (road_b in RAMP_ROADS)
+
+
 def covered_lanes(
     road: np.ndarray, y_m: np.ndarray, width_m: float, lane_width_m: float, main_lanes: int
 ) -> tuple[np.ndarray, np.ndarray]:

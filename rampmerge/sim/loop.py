@@ -39,7 +39,7 @@ from rampmerge.control.cacc import (
     free_flow_speed_mps,
     prefers_sensor,
 )
-from rampmerge.control.lane_platoons import RAMP_ROADS
+from rampmerge.control.lane_platoons import on_other_roads
 from rampmerge.control.takeover import MergeControl, MergeVehicle
 from rampmerge.nets.build import net_for
 from rampmerge.nets.check import check_net_matches
@@ -51,7 +51,7 @@ from rampmerge.sim.referee import Referee
 from rampmerge.sim.session import NO_LANE_CHANGE_MODE, SUMO_DEFAULT_LANE_CHANGE_MODE, CollisionRecord, SumoSession
 from rampmerge.sim.wiring import make_beliefs, make_referee, make_takeover
 from rampmerge.traffic import VehicleSpec, inflow_vehicles, platoon_vehicles
-from rampmerge.traffic_config import EMERGENCY_BRAKE_TOLERANCE_MPS2
+from rampmerge.traffic_config import braking_hard
 
 log = logging.getLogger(__name__)
 
@@ -370,7 +370,7 @@ class Episode:
             result.commanded_vehicle_steps += 1
             self._log_emergency_brake(vid, s)
             leader = truth.get(leader_id) if leader_id else None
-            virtual = leader is not None and (leader.road in RAMP_ROADS) != (s.road in RAMP_ROADS)
+            virtual = leader is not None and on_other_roads(leader.road, s.road)
             self._commanded_leader[vid] = (leader_id, virtual)
             if self._last_mode.get(vid, mode) != mode:
                 result.events.append((t, "mode_switch", vid, leader_id, f"{self._last_mode[vid]}->{mode}"))
@@ -391,7 +391,7 @@ class Episode:
         """An ``emergency_brake`` event where the step just realised starts braking harder than the comfortable
         deceleration (the onsets ``summary.csv`` counts from the trajectories), with the leader the command that
         caused it followed and whether that leader was virtual (on the other road: no physical conflict yet)."""
-        hard = s.accel_mps2 < -(self.config.vehicle.decel_mps2 + EMERGENCY_BRAKE_TOLERANCE_MPS2)
+        hard = braking_hard(s.accel_mps2, self.config.vehicle.decel_mps2)
         if hard and vid not in self._braking_hard:
             leader_id, virtual = self._commanded_leader.get(vid, ("", False))
             kind = "virtual leader" if virtual else "physical leader" if leader_id else "no leader"

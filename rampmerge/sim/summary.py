@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from rampmerge import detmath
-from rampmerge.traffic_config import EMERGENCY_BRAKE_TOLERANCE_MPS2
+from rampmerge.traffic_config import braking_hard
 
 SUMMARY_COLUMNS = (
     "seed",
@@ -44,7 +44,7 @@ SUMMARY_COLUMNS = (
 
 def emergency_brake_onsets(traj: pd.DataFrame, decel_mps2: float) -> pd.DataFrame:
     """Rows where a vehicle starts braking harder than ``decel_mps2`` (the previous step did not)."""
-    hard = traj["accel_mps2"] < -(decel_mps2 + EMERGENCY_BRAKE_TOLERANCE_MPS2)
+    hard = braking_hard(traj["accel_mps2"], decel_mps2)
     previous = hard.groupby(traj["vehicle_id"], sort=False).shift(1, fill_value=False)
     return traj[hard & ~previous]
 
@@ -153,7 +153,7 @@ class TrajectoryStats:
         first = (~vid.duplicated()).to_numpy()
         last = (~vid.duplicated(keep="last")).to_numpy()
         first_ids, last_ids = vid.to_numpy()[first], vid.to_numpy()[last]
-        hard = (window["accel_mps2"] < -(self._decel_mps2 + EMERGENCY_BRAKE_TOLERANCE_MPS2)).to_numpy()
+        hard = braking_hard(window["accel_mps2"], self._decel_mps2).to_numpy()
         previous = (
             pd.Series(hard, index=window.index)
             .groupby(vid, sort=False)
