@@ -23,21 +23,12 @@ from pathlib import Path
 
 from rampmerge.campaigns import eval_table as table
 from rampmerge.campaigns.conditions import BELIEFS, TRUTH
-from rampmerge.errors import RampmergeError
-from rampmerge.figures import fail, figure_parser
+from rampmerge.figures import figure_parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = figure_parser(__doc__)
-    parser.add_argument("--out", default="results/eval-table", help="output folder")
-    parser.add_argument("--quick", action="store_true", help=f"{table.QUICK_SEEDS} seeds (CI)")
-    parser.add_argument(
-        "--seeds", type=int, help=f"number of seeds (default {table.FULL_SEEDS}; quick {table.QUICK_SEEDS})"
-    )
-    parser.add_argument(
-        "--first-seed", type=int, default=table.FIRST_SEED, help=f"first seed (default {table.FIRST_SEED})"
-    )
-    parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    table.add_seed_arguments(parser, "results/eval-table", table.QUICK_SEEDS, table.FULL_SEEDS, table.FIRST_SEED)
     parser.add_argument("--only", help="comma-separated controllers to run (default: all; the table holds those run)")
     parser.add_argument(
         "--lateral-policy",
@@ -52,19 +43,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     n = args.seeds if args.seeds is not None else (table.QUICK_SEEDS if args.quick else table.FULL_SEEDS)
     only = list(table.NAMES) if not args.only else args.only.split(",")
-    try:
+    out = Path(args.out)
+
+    def make_table() -> table.EvalTable:
         table.check_arguments(n, args.first_seed, args.jobs, only, args.lateral_policy)
         conditions = table.conditions(args.beliefs)
-        out = Path(args.out)
         seeds = list(range(args.first_seed, args.first_seed + n))
-        done = table.run_table(out, seeds, only, conditions, args.lateral_policy, args.jobs, args.quiet, print)
-    except table.TableInterrupted as stop:
-        print(stop, file=sys.stderr)
-        return 130
-    except RampmergeError as exc:
-        return fail(str(exc))
-    print(f"wrote {out}/eval_table.csv, eval_table.md")
-    return 1 if done.failed else 0
+        return table.run_table(out, seeds, only, conditions, args.lateral_policy, args.jobs, args.quiet, print)
+
+    return table.script_exit(make_table, f"wrote {out}/eval_table.csv, eval_table.md")
 
 
 if __name__ == "__main__":

@@ -13,17 +13,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from rampmerge.campaigns.conditions import BELIEFS, TRUTH, belief_config
-from rampmerge.campaigns.evaluation import EvaluationInterrupted, evaluate
+from rampmerge.campaigns.evaluation import Evaluation, EvaluationInterrupted, evaluate
 from rampmerge.figures import FigureError, distinct_names
 from rampmerge.sweep.paired import paired_difference
+
+if TYPE_CHECKING:
+    from rampmerge.config import ExperimentConfig
 
 FIRST_SEED = 7_000_000
 """The report's held-out seeds start here (tuning seeds start at 2 000 000)."""
@@ -84,18 +89,34 @@ class EvalTable:
     """Seeds that failed, over every row (left out of the rows' tables)."""
 
 
-def check_arguments(seeds: int, first_seed: int, jobs: int, only: Sequence[str], lateral_policy: str) -> None:
-    """The table's arguments, checked before anything is written; a bad one is a :class:`FigureError` whose line
-    names its flag."""
-    from rampmerge.errors import RampmergeError
-    from rampmerge.sim.evaluate import policy_digest
-
+def check_seed_arguments(seeds: int, first_seed: int, jobs: int) -> None:
+    """A table's seeds and jobs, checked before anything is written (held-out seeds stay below the training seeds,
+    2**40); a bad one is a :class:`FigureError` whose line names its flag."""
     if seeds < 1:
         raise FigureError(f"--seeds: {seeds} is invalid; allowed: >= 1")
     if jobs < 1:
         raise FigureError(f"--jobs: {jobs} is invalid; allowed: >= 1")
     if not 0 <= first_seed < 2**40 - seeds:
         raise FigureError(f"--first-seed: {first_seed} is invalid; allowed: 0 .. 2**40 - seeds (training seeds)")
+
+
+def add_seed_arguments(parser: Any, out: str, quick: int, full: int, first_seed: int, per: str = "") -> None:
+    """A table script's ``--out``, ``--quick``, ``--seeds``, ``--first-seed`` and ``--jobs`` (``per``: e.g. " per
+    family")."""
+    parser.add_argument("--out", default=out, help="output folder")
+    parser.add_argument("--quick", action="store_true", help=f"{quick} seeds{per} (CI)")
+    parser.add_argument("--seeds", type=int, help=f"number of seeds{per} (default {full}; quick {quick})")
+    parser.add_argument("--first-seed", type=int, default=first_seed, help=f"first seed (default {first_seed})")
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+
+
+def check_arguments(seeds: int, first_seed: int, jobs: int, only: Sequence[str], lateral_policy: str) -> None:
+    """The table's arguments, checked before anything is written; a bad one is a :class:`FigureError` whose line
+    names its flag."""
+    from rampmerge.errors import RampmergeError
+    from rampmerge.sim.evaluate import policy_digest
+
+    check_seed_arguments(seeds, first_seed, jobs)
     unknown = [name for name in only if name not in NAMES]
     if unknown:
         raise FigureError(f"--only: {','.join(unknown)} is invalid; allowed: {', '.join(NAMES)}")
@@ -123,6 +144,43 @@ def accumulated_wall_s(folder: Path, this_run_s: float, skipped: int, total: int
     wall_s = before + this_run_s
     path.write_text(f"{wall_s:.1f}\n")
     return wall_s
+
+
+def evaluate_cell(
+    config: ExperimentConfig,
+    seeds: Sequence[int],
+    folder: Path,
+    meta: dict,
+    jobs: int,
+    quiet: bool,
+    cell: str,
+    out: Path,
+) -> tuple[Evaluation, float]:
+    """One cell of a table: its evaluation into ``folder`` (resumable) and its wall time over every invocation
+    (:func:`accumulated_wall_s`); Ctrl-C is a :class:`TableInterrupted` naming the ``cell`` and the table's ``out``."""
+    try:
+        done = evaluate(config, seeds, folder, meta=meta, jobs=jobs, show_progress=not quiet)
+    except EvaluationInterrupted as stop:
+        accumulated_wall_s(folder, stop.wall_s, stop.run.n_skipped, stop.run.n_seeds)
+        raise TableInterrupted(f"interrupted in {cell}; rerun to resume ({out})") from None
+    return done, accumulated_wall_s(folder, done.wall_s, done.n_skipped, done.n_seeds)
+
+
+def script_exit(make_table: Callable[[], Any], wrote: str) -> int:
+    """A table script's end: run ``make_table``, print ``wrote`` and exit 0 (1 when some seeds failed); Ctrl-C is
+    130 with the line that names where to resume, a bad input the one ``error:`` line and exit 2."""
+    from rampmerge.errors import RampmergeError
+    from rampmerge.figures import fail
+
+    try:
+        done = make_table()
+    except TableInterrupted as stop:
+        print(stop, file=sys.stderr)
+        return 130
+    except RampmergeError as exc:
+        return fail(str(exc))
+    print(wrote)
+    return 1 if done.failed else 0
 
 
 def run_table(
@@ -158,12 +216,7 @@ def run_table(
             folder = where / row.name
             meta = {"controller": row.controller, "policy": policy, "shield": row.shield, "first_seed": first,
                     "beliefs": condition, "shield_leader_decel_mps2": row.leader_decel_mps2}  # fmt: skip
-            try:
-                done = evaluate(config, seeds, folder, meta=meta, jobs=jobs, show_progress=not quiet)
-            except EvaluationInterrupted as stop:
-                accumulated_wall_s(folder, stop.wall_s, stop.run.n_skipped, stop.run.n_seeds)
-                raise TableInterrupted(f"interrupted in {condition}/{row.name}; rerun to resume ({out})") from None
-            wall_s = accumulated_wall_s(folder, done.wall_s, done.n_skipped, done.n_seeds)
+            done, wall_s = evaluate_cell(config, seeds, folder, meta, jobs, quiet, f"{condition}/{row.name}", out)
             failed += len(done.failures)
             agg = done.aggregate
             results[(condition, row.name)] = (agg, done.episodes, wall_s)

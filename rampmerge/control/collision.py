@@ -11,6 +11,10 @@ Road edge, in the paper frame of :mod:`rampmerge.nets.geometry` (R_w the lane wi
 * the acceleration-lane band y in [-1.5 R_w, -0.5 R_w] is drivable only for x in
   [x_P - ramp_tail_m, x_O] = [-L_m - tail, 0]: past O (the lane drop) it is off the road.
 
+* with ``geometry.layout = "taper"`` the acceleration-lane band's right edge rises linearly from -1.5 R_w at P to
+  -0.5 R_w at O (:meth:`RampGeometry.accel_edge_y_m`): the triangle below it is off the road, one more box,
+  turned along the taper's edge.
+
 ``ramp_tail_m`` (default 5 m) keeps the acceleration lane drivable a little before P, so a vehicle handed
 over at P with its rear overhang behind P is not a violation (the real ramp joins there at an angle).
 
@@ -23,6 +27,7 @@ corner with all four of its corners on the road; ``footprint`` catches that, ``c
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -131,6 +136,10 @@ class RoadArea:
         xlo, xhi = self.accel_x_range_m
         in_main = (y >= lo) & (y <= hi)
         in_accel = (y >= alo) & (y <= ahi) & (x >= xlo) & (x <= xhi)
+        if self.geometry.layout == "taper":
+            g = self.geometry
+            share = np.clip((x - g.x_p_m) / g.merging_length_m, 0.0, 1.0)
+            in_accel &= y >= alo + share * g.lane_width_m
         return in_main | in_accel
 
     def offroad_boxes(self) -> FloatArray:
@@ -143,15 +152,29 @@ class RoadArea:
         def aabb(x0: float, x1: float, y0: float, y1: float) -> list[list[float]]:
             return [[x1, y1], [x0, y1], [x0, y0], [x1, y0]]
 
-        return np.array(
-            [
-                aabb(-far, far, hi, hi + far),  # beyond the left edge of the main road
-                aabb(-far, far, alo - far, alo),  # beyond the right edge of the acceleration lane
-                aabb(xhi, far, alo - 1.0, ahi),  # acceleration-lane band past O (lane drop)
-                aabb(-far, xlo, alo - 1.0, ahi),  # acceleration-lane band before P (and its tail)
-            ],
-            dtype=np.float64,
-        )
+        boxes = [
+            aabb(-far, far, hi, hi + far),  # beyond the left edge of the main road
+            aabb(-far, far, alo - far, alo),  # beyond the right edge of the acceleration lane
+            aabb(xhi, far, alo - 1.0, ahi),  # acceleration-lane band past O (lane drop)
+            aabb(-far, xlo, alo - 1.0, ahi),  # acceleration-lane band before P (and its tail)
+        ]
+        if self.geometry.layout == "taper":
+            boxes.append(self._taper_box())
+        return np.array(boxes, dtype=np.float64)
+
+    def _taper_box(self) -> list[list[float]]:
+        """The rectangle on the outer side of the taper's edge, from (x_P, -1.5 R_w) to (x_O, -0.5 R_w): two R_w deep,
+        so it covers the triangle between that edge and the lane's outer border (whose far corner is less than R_w
+        from it). Its ends are square to the edge, so it reaches neither the main lane past O (there it lies below
+        the edge's continuation) nor the ramp's tail before P (there it lies below -1.5 R_w)."""
+        g = self.geometry
+        w = g.lane_width_m
+        a = (g.x_p_m, -1.5 * w)
+        b = (0.0, -0.5 * w)
+        run = math.hypot(b[0] - a[0], b[1] - a[1])
+        # outward normal: to the right of the direction a -> b, away from the road
+        nx, ny = (b[1] - a[1]) / run * 2.0 * w, -(b[0] - a[0]) / run * 2.0 * w
+        return [[b[0], b[1]], [a[0], a[1]], [a[0] + nx, a[1] + ny], [b[0] + nx, b[1] + ny]]
 
 
 def road_edge_violation(corners: ArrayLike, road: RoadArea, check: RoadEdgeCheck = "footprint") -> BoolArray:

@@ -11,10 +11,11 @@ The slot protocol and its implementations, which PPO drives (:mod:`rampmerge.rl`
 
 The faces, for other libraries (need the ``envs`` extra: gymnasium, pettingzoo; see docs/rl.md):
 
-* :class:`~rampmerge.envs.gym_env.MergeEnv`: single agent, registered as ``rampmerge/Merge-v0`` (the paper's road)
-  and ``rampmerge/MergeMultiLane-v0`` (three main lanes) on import (``import rampmerge.envs;
-  gymnasium.make("rampmerge/Merge-v0")``), as highway-env registers its ids;
+* :class:`~rampmerge.envs.gym_env.MergeEnv`: single agent, registered on import under one id per road family
+  (:data:`ENV_IDS`: ``rampmerge/Merge-v0``, the paper's road, and the multi-lane, taper and lane-drop ids;
+  ``import rampmerge.envs; gymnasium.make("rampmerge/Merge-v0")``), as highway-env registers its ids;
 * :class:`~rampmerge.envs.parallel.MergeParallelEnv`: every merging vehicle under takeover is an agent;
+  :func:`parallel_env` makes it from the same ids (PettingZoo has no registry);
 * :class:`~rampmerge.envs.core.MergeCore`: one ``SumoMergeEnv`` in its own spawned process (libsumo runs one
   simulation per process).
 
@@ -29,16 +30,15 @@ import importlib
 import importlib.util
 from typing import Any
 
-ENV_ID = "rampmerge/Merge-v0"
-"""The Gymnasium id of :class:`MergeEnv` on the paper's road."""
+from rampmerge.families import ENV_NAMES, FAMILIES
 
-ENV_IDS: dict[str, dict[str, Any]] = {
-    ENV_ID: {},
-    "rampmerge/MergeMultiLane-v0": {"geometry": {"main_lanes": 3}},
-}
-"""One Gymnasium id per road family, each with the config tables it sets over the embedded defaults (the
-constructor's ``family``): the paper's road, and three main lanes (per-lane leaders, docs/reference.md "Several main
-lanes"). ``gymnasium.make(id, config={...})`` puts the caller's tables over the family's."""
+ENV_IDS: dict[str, dict[str, Any]] = {ENV_NAMES[name]: tables for name, tables in FAMILIES.items()}
+"""One Gymnasium (and PettingZoo, :func:`parallel_env`) id per road family of :data:`rampmerge.families.FAMILIES`,
+each with the config tables it sets over the embedded defaults (the constructors' ``family``).
+``gymnasium.make(id, config={...})`` puts the caller's tables over the family's."""
+
+ENV_ID = ENV_NAMES["paper"]
+"""The Gymnasium id of :class:`MergeEnv` on the paper's road, ``rampmerge/Merge-v0``."""
 
 _FACES = {"MergeEnv": "rampmerge.envs.gym_env", "MergeParallelEnv": "rampmerge.envs.parallel"}
 
@@ -56,10 +56,21 @@ if all(importlib.util.find_spec(name) is not None for name in ("gymnasium", "pet
             gymnasium.register(id=_id, entry_point="rampmerge.envs.gym_env:MergeEnv", kwargs=kwargs)
 
 
+def parallel_env(env_id: str = ENV_ID, **kwargs: Any) -> Any:
+    """The PettingZoo face on a family's road: ``parallel_env("rampmerge/MergeTaper-v0", config={...})``, with
+    :class:`MergeParallelEnv`'s keyword arguments; ``config``'s tables go over the family's."""
+    from rampmerge.config_io import require
+
+    require(env_id in ENV_IDS, "env_id", env_id, ", ".join(ENV_IDS))
+    from rampmerge.envs.parallel import MergeParallelEnv as Face
+
+    return Face(family=ENV_IDS[env_id], **kwargs)
+
+
 def __getattr__(name: str) -> Any:
     if name in _FACES:  # without the envs extra: the face's own ImportError names the missing package
         return getattr(importlib.import_module(_FACES[name]), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["ENV_ID", "ENV_IDS", "MergeEnv", "MergeParallelEnv"]
+__all__ = ["ENV_ID", "ENV_IDS", "MergeEnv", "MergeParallelEnv", "parallel_env"]

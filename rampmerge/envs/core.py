@@ -27,6 +27,7 @@ from rampmerge.config import ExperimentConfig, experiment_config_of, load_config
 from rampmerge.envs.protocol import StepResult
 from rampmerge.envs.sumo_env import SumoEnvConfig, SumoMergeEnv
 from rampmerge.errors import ConfigError
+from rampmerge.families import tables_over
 from rampmerge.procs import context as worker_context
 from rampmerge.seeding import env_episode_seed
 
@@ -239,24 +240,15 @@ ScenarioLike = ExperimentConfig | Mapping[str, Any] | str | Path | None
 """What an env's ``config`` may be: a config, its mapping (the TOML's tables), a TOML path, or None (the paper's)."""
 
 
-def _tables_over(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    """``over``'s tables and keys over ``base``'s, table by table (a nested mapping merges, a value replaces)."""
-    out = dict(base)
-    for key, value in over.items():
-        below = out.get(key)
-        out[key] = _tables_over(below, value) if isinstance(below, Mapping) and isinstance(value, Mapping) else value
-    return out
-
-
 def resolve_scenario(
     config: ScenarioLike, lateral_only: bool = False, family: Mapping[str, Any] | None = None
 ) -> ExperimentConfig:
     """The env's scenario from ``config``; ``lateral_only`` forces ``merge.lateral_only`` (CACC keeps a).
 
-    ``family``: the config tables of a road family (:data:`rampmerge.envs.ENV_IDS`), under a mapping ``config``'s
+    ``family``: the config tables of a road family (:data:`rampmerge.families.FAMILIES`), under a mapping ``config``'s
     (None: the family alone); a config object or a TOML path is a whole scenario and is taken as it is."""
     if family and (config is None or isinstance(config, Mapping)):
-        config = _tables_over(family, config or {})
+        config = tables_over(family, config or {})
     if isinstance(config, str | Path):
         scenario = load_config(config)
     elif config is None or isinstance(config, ExperimentConfig | Mapping):

@@ -75,10 +75,11 @@ class MergeParallelEnv(ParallelEnv[str, NDArray[np.float32], NDArray[np.float32]
         n_slots: int = DEFAULT_SLOTS,
         width_px: int | None = None,
         height_px: int | None = None,
+        family: Mapping[str, Any] | None = None,
     ) -> None:
         check_render_mode(render_mode)
         require(n_slots >= 1, "n_slots", n_slots, ">= 1")
-        self.scenario = resolve_scenario(config, lateral_only)
+        self.scenario = resolve_scenario(config, lateral_only, family)
         merge_road = self.scenario.traffic.merge_road
         require(merge_road, "traffic.merge_road", merge_road, "true (the ramp's vehicles are the agents)")
         self.env_config = resolve_env_config(env_config, n_slots=n_slots)

@@ -16,7 +16,9 @@ Compared, in this order:
 5. the roads' dead ends: the main road starts at x = -(L_m + L_a + upstream), the ramp at
    :meth:`RampGeometry.ramp_start_xy` (this pins the ramp's length and angle), the main road ends at x = downstream;
 6. every lane's length (L_a + upstream before P, L_m from P to O, the downstream length after O);
-7. the ramp's direction (``ramp_angle_deg``, to 0.1 degree).
+7. the ramp's direction (``ramp_angle_deg``, to 0.1 degree; 0 for ``layout = "lane-drop"``, whose dropped lane runs
+   beside the main road). A taper's net is a parallel layout's: SUMO's lanes have one width, so the taper is the
+   drivable area's (:class:`~rampmerge.control.collision.RoadArea`), not the net's.
 
 Tolerance. netconvert cuts every lane where it meets a junction with another edge, so a built lane is shorter
 than its road and the acceleration lane begins after P and ends before O; the dead ends are not cut. Measured
@@ -157,5 +159,10 @@ def _differences(frame: NetFrame, g: RampGeometry) -> Iterator[str]:
         (x0, y0), (x1, y1) = i.start_xy, i.end_xy
         angle_deg = math.degrees(scalar.atan2(y1 - y0, x1 - x0))
         # 0.1 degree: the two-decimal coordinates of an 18 m ramp lane (L_a = 20 m) already give 0.06 degrees
-        if abs(angle_deg - g.ramp_angle_deg) > 0.1:
-            yield f"lane {i.lane_id} runs at {angle_deg:.2f} degrees, geometry.ramp_angle_deg is {g.ramp_angle_deg}"
+        if abs(angle_deg - g.ramp_heading_deg) > 0.1:
+            expected = (
+                "geometry.layout lane-drop gives 0.0"
+                if g.layout == "lane-drop"
+                else f"geometry.ramp_angle_deg is {g.ramp_angle_deg}"
+            )
+            yield f"lane {i.lane_id} runs at {angle_deg:.2f} degrees, {expected}"

@@ -36,6 +36,9 @@ MERGE_ZONE = "merge_zone"  #: acceleration lane + main lane(s), from P to O
 MAIN_OUT = "main_out"  #: main road after the lane drop at O
 RAMP = "ramp"  #: merge road through the adjusting area, joins at P as the acceleration lane
 
+#: The merge layouts (``geometry.layout``); docs/reference.md "Layouts" draws each.
+LAYOUTS = ("parallel", "taper", "lane-drop")
+
 
 @dataclass(frozen=True)
 class RampGeometry:
@@ -57,6 +60,18 @@ class RampGeometry:
     """Extra main road and ramp before the adjusting area (0: vehicles start inside the adjusting area)."""
     speed_limit_mps: float = 25.0
     """Lane speed limit; v_max of the paper is 25 m/s."""
+    layout: str = "parallel"
+    """How the merge road meets the main road (:data:`LAYOUTS`):
+
+    * ``"parallel"`` (the paper's): the ramp joins at P as a full-width acceleration lane that ends at O;
+    * ``"taper"``: a direct merge without a parallel lane. The merge road's lane narrows linearly from its full
+      width at P to nothing at O (the merge zone is the taper, L_m long), so a merging vehicle must be in the main
+      lane before the taper closes; SUMO's lanes have one width, so the narrowing is the drivable area's
+      (:class:`rampmerge.control.collision.RoadArea`), and SUMO's acceleration lane stays full width up to O;
+    * ``"lane-drop"``: the main road has one more lane upstream, on the right, which ends at O. It runs straight
+      beside the main lane(s) through the adjusting area (``ramp_angle_deg`` does not apply) and is its own edge
+      up to P, a solid line: its vehicles change lanes only in the merge zone, under the same takeover
+      controllers as ramp vehicles."""
 
     def __post_init__(self) -> None:
         # Upper bounds from the scenario, not from memory: beyond C-V2X's ~1 km reach an adjusting area is no longer
@@ -83,6 +98,7 @@ class RampGeometry:
             0.0 <= self.upstream_length_m <= 5000.0, "geometry.upstream_length_m", self.upstream_length_m, "0 .. 5000"
         )
         require(0.0 < self.speed_limit_mps <= 70.0, "geometry.speed_limit_mps", self.speed_limit_mps, "0 < v <= 70")
+        require(self.layout in LAYOUTS, "geometry.layout", self.layout, ", ".join(LAYOUTS))
 
     @property
     def x_p_m(self) -> float:
@@ -99,9 +115,24 @@ class RampGeometry:
         """Length of the merge road before P (upstream part plus adjusting area)."""
         return self.adjusting_length_m + self.upstream_length_m
 
+    @property
+    def ramp_heading_deg(self) -> float:
+        """The merge road's direction before P against the main road's (deg): the ramp angle, or 0 for a lane drop
+        (its lane runs beside the main road)."""
+        return 0.0 if self.layout == "lane-drop" else self.ramp_angle_deg
+
+    def accel_edge_y_m(self, x_m: float) -> float:
+        """Paper y of the drivable area's right edge on the merge lane at ``x_m`` in P .. O: -1.5 R_w for a
+        full-width acceleration lane; for a taper it rises linearly to the main lane's edge, -0.5 R_w, at O."""
+        w = self.lane_width_m
+        if self.layout != "taper":
+            return -1.5 * w
+        share = min(max((x_m - self.x_p_m) / self.merging_length_m, 0.0), 1.0)
+        return -1.5 * w + share * w
+
     def ramp_start_xy(self) -> tuple[float, float]:
         """Paper (x, y) of the merge road's first point; the road is straight up to P's acceleration lane."""
-        a = math.radians(self.ramp_angle_deg)
+        a = math.radians(self.ramp_heading_deg)
         return (
             self.x_p_m - self.ramp_length_m * scalar.cos(a),
             -self.lane_width_m - self.ramp_length_m * scalar.sin(a),

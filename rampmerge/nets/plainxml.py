@@ -7,8 +7,9 @@ Lane layout (SUMO numbers lanes from the right, index 0 = rightmost):
 - ``merge_zone``: ``main_lanes + 1`` lanes; lane 0 is the acceleration lane (centre y = -lane_width),
   lane k + 1 continues main lane k.
 - ``main_out``: ``main_lanes`` lanes; the acceleration lane has no successor, so it ends at O (lane drop).
-- ``ramp``: one lane, straight, at ``ramp_angle_deg`` to the main road, ending on the acceleration lane's
-  centre line at P.
+- ``ramp``: one lane, straight, at ``ramp_angle_deg`` to the main road (beside it, at 0 degrees, for a lane drop),
+  ending on the acceleration lane's centre line at P. A taper's net is the parallel layout's (see
+  :attr:`RampGeometry.layout`).
 Main edges use spreadType "right": their shape is the left border of the carriageway, so every lane
 centre lands on an exact multiple of the lane width. The ramp uses spreadType "center" (shape = lane
 centre line).

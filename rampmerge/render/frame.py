@@ -74,7 +74,7 @@ def net_extent(geometry: RampGeometry) -> tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) of the whole net's pavement."""
     w = geometry.lane_width_m
     rx, ry = geometry.ramp_start_xy()
-    a = math.radians(geometry.ramp_angle_deg)
+    a = math.radians(geometry.ramp_heading_deg)
     x_min = min(geometry.x_main_start_m, rx - 0.5 * w * scalar.sin(a))
     x_max = geometry.downstream_length_m
     y_min = ry - 0.5 * w * scalar.cos(a)
@@ -179,11 +179,17 @@ def _road(geometry: RampGeometry, view: View) -> np.ndarray:
     w = geometry.lane_width_m
     x_start, x_end = geometry.x_main_start_m, geometry.downstream_length_m
     _fill(image, view, _rect(x_start, x_end, -0.5 * w, (geometry.main_lanes - 0.5) * w), ROAD_RGB)
-    _fill(image, view, _rect(geometry.x_p_m, 0.0, -1.5 * w, -0.5 * w), ROAD_RGB)
+    if geometry.layout == "taper":  # the merge lane narrows to nothing at O
+        taper = np.array([(geometry.x_p_m, -1.5 * w), (0.0, -0.5 * w), (geometry.x_p_m, -0.5 * w)], dtype=float)
+        _fill(image, view, taper, ROAD_RGB)
+    else:
+        _fill(image, view, _rect(geometry.x_p_m, 0.0, -1.5 * w, -0.5 * w), ROAD_RGB)
     rx, ry = geometry.ramp_start_xy()
     _fill(image, view, _strip(rx, ry, geometry.x_p_m, -w, 0.5 * w), ROAD_RGB)
     for lane in range(1, geometry.main_lanes):
         _dashes(image, view, x_start, x_end, (lane - 0.5) * w)
+    if geometry.layout == "lane-drop":  # the dropped lane's solid line up to P: no lane change before it
+        _dashes(image, view, rx, geometry.x_p_m, -0.5 * w, solid=True)
     _dashes(image, view, geometry.x_p_m, 0.0, -0.5 * w)
     image.setflags(write=False)
     return image

@@ -210,7 +210,7 @@ def _ghost_source(beliefs, traj, observer: str | None, geometry):
     aoi = mine["aoi_ms"].to_numpy(float)[order]
     # believed headings are not logged: a ghost takes the heading of the road at its believed position
     on_ramp = (bx < geometry.x_p_m) & (by < -1.5 * geometry.lane_width_m)
-    bh = np.where(on_ramp, math.radians(geometry.ramp_angle_deg), 0.0)
+    bh = np.where(on_ramp, math.radians(geometry.ramp_heading_deg), 0.0)
 
     def ghosts_at(t_us: int):
         k = int(np.searchsorted(instants, t_us, side="right")) - 1

@@ -140,8 +140,10 @@ def _scenario_label(config: dict, geometry: RampGeometry) -> str:
         road = f"net {Path(str(config['net_file'])).name}"
     else:
         lanes = "1 main lane" if geometry.main_lanes == 1 else f"{geometry.main_lanes} main lanes"
+        merge = {"parallel": "on-ramp", "taper": "taper on-ramp", "lane-drop": "lane drop"}[geometry.layout]
+        zone = "taper" if geometry.layout == "taper" else "acceleration lane"
         road = (
-            f"on-ramp, adjusting area L_a {geometry.adjusting_length_m:g} m, acceleration lane "
+            f"{merge}, adjusting area L_a {geometry.adjusting_length_m:g} m, {zone} "
             f"L_m {geometry.merging_length_m:g} m, {lanes}"
         )
     traffic = _table(config, "traffic")

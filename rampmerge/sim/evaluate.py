@@ -18,7 +18,8 @@ ramp vehicles at 7-8 vehicles per road before). ``sim.duration_s`` above the lim
 
 Under ``merge.controller = "sumo-lc"`` no vehicle is taken over and the Hard-C check does not run; a ramp
 vehicle's outcome is then ``collision`` if SUMO reports a collision involving it before it is on the main road,
-else ``success`` once it is on the main road, else ``timeout`` (no ``road_edge``: SUMO keeps vehicles on lanes).
+else ``success`` once it is on the main road, else ``timeout``; on a taper, ``road_edge`` when its body leaves the
+drivable area in the merge zone (SUMO keeps vehicles on lanes, but a taper narrows in the drivable area only).
 
 At O (the first trajectory row whose rear axle has x >= 0) every vehicle that got there gives its lateral offset
 from the nearest lane centre (rear axle), its heading, and the heading change over the next step, right after
@@ -83,6 +84,38 @@ def _lane_change_outcomes(events: list[tuple], origin_of: dict[str, str], final:
     return {v: (o or "timeout") for v, o in outcomes.items()}
 
 
+def _off_the_taper(config: ExperimentConfig, rows: list[tuple], outcomes: dict[str, str]) -> dict[str, str]:
+    """SUMO's own lane changing judged on the drivable area: a ramp vehicle whose body leaves it while it drives
+    the merge zone is a ``road_edge`` (unless it collided). SUMO keeps a vehicle inside its lane, and its lanes have
+    one width, so this can only happen on a taper (``geometry.layout = "taper"``), whose lane narrows in the
+    drivable area and not in SUMO: a vehicle that is still in the taper where it has become too narrow for it."""
+    from rampmerge import detmath
+    from rampmerge.control import collision
+    from rampmerge.nets.geometry import MERGE_ZONE
+    from rampmerge.sim.loop import TRAJECTORY_COLUMNS
+
+    if config.geometry.layout != "taper":
+        return outcomes
+    col = {name: i for i, name in enumerate(TRAJECTORY_COLUMNS)}
+    zone = f"{MERGE_ZONE}_"
+    mine = [r for r in rows if r[col["origin"]] == "ramp" and str(r[col["lane_id"]]).startswith(zone)]
+    if not mine:
+        return outcomes
+    x, y, phi = (np.array([r[col[k]] for r in mine], dtype=float) for k in ("x_m", "y_m", "heading_rad"))
+    length_m = config.vehicle.length_m
+    # the body's centre: half a length behind the front bumper (trajectories.csv's position) along the heading
+    cx, cy = x - 0.5 * length_m * detmath.cos(phi), y - 0.5 * length_m * detmath.sin(phi)
+    corners = collision.box_corners(cx, cy, phi, length_m, config.vehicle.width_m)
+    road = collision.RoadArea(config.geometry, config.merge.ramp_tail_m)
+    off = collision.road_edge_violation(corners, road, config.merge.road_edge_check)
+    judged = dict(outcomes)
+    for row, violated in zip(mine, off, strict=True):
+        vid = row[col["vehicle_id"]]
+        if violated and judged.get(vid) != "collision":
+            judged[vid] = "road_edge"
+    return judged
+
+
 def run_until_merged(config: ExperimentConfig, seed: int):
     """The loop of :func:`rampmerge.sim.loop.run_episode`, ended ``AFTER_LAST_S`` after every merging vehicle has
     finished, or at ``sim.duration_s`` (see the module docstring)."""
@@ -142,7 +175,11 @@ def evaluate_seed(config: ExperimentConfig, seed: int) -> dict[str, object]:
     ep, result = run_until_merged(config, seed)
     traj = table(result.trajectory_rows, TRAJECTORY_COLUMNS)
     summary = summary_of(config, seed, result, traj)
-    outcomes = result.merge_outcomes if ep.referee is not None else _lane_change_outcomes(result.events, ep.origin_of)
+    if ep.referee is not None:
+        outcomes = result.merge_outcomes
+    else:
+        outcomes = _lane_change_outcomes(result.events, ep.origin_of)
+        outcomes = _off_the_taper(config, result.trajectory_rows, outcomes)
     counts = outcome_counts(outcomes)
     o = at_o(config, result.trajectory_rows)
     return {

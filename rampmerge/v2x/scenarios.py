@@ -121,7 +121,7 @@ class MergeScenario:
     def __init__(self, cfg: MergeScenarioConfig, rng: np.random.Generator) -> None:
         self.cfg = cfg
         g = cfg.geometry
-        th = np.deg2rad(g.ramp_angle_deg)
+        th = np.deg2rad(g.ramp_heading_deg)
         self._ramp_len = g.adjusting_length_m / scalar.cos(th)  # the ramp spans L_a in x (module docstring)
         self._cos, self._sin = scalar.cos(th), scalar.sin(th)
         total_s = cfg.duration_s
@@ -239,7 +239,9 @@ class MergeScenario:
                 x[:, is_scn], y[:, is_scn] = sx[:, scn], sy[:, scn]
                 moving = (self.scenario_time_s(subframes) > 0)[:, None]
                 v[:, is_scn] = np.where(moving, self.speed_mps[scn][None, :], 0.0)
-                h[:, is_scn] = np.where(self.road[scn] == 0, 0.0, np.deg2rad(self.cfg.geometry.ramp_angle_deg))[None, :]
+                h[:, is_scn] = np.where(self.road[scn] == 0, 0.0, np.deg2rad(self.cfg.geometry.ramp_heading_deg))[
+                    None, :
+                ]
                 road[:, is_scn] = self.road[scn][None, :]
             if itf.size:
                 ix, iy, ih = self.interferer_xy(subframes)
