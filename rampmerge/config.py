@@ -290,6 +290,19 @@ class ExperimentConfig:
             self.cacc.virtual_leader_braking,
             '"emergency" with cacc.leaders "sumo" (SUMO\'s rule has no virtual leaders to bound)',
         )
+        yielding = self.cacc.yield_to_merging
+        require(
+            yielding != "open-gap" or self.cacc.leaders == "sumo",
+            "cacc.yield_to_merging",
+            yielding,
+            'none or change-lane with cacc.leaders "projected" (its virtual platoon already opens the gap)',
+        )
+        require(
+            yielding != "change-lane" or self.geometry.main_lanes > 1,
+            "cacc.yield_to_merging",
+            yielding,
+            "none with geometry.main_lanes = 1 (no lane to change to)",
+        )
         require(
             self.merge.wheelbase_m <= self.vehicle.length_m,
             "merge.wheelbase_m",

@@ -9,9 +9,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from rampmerge.config_io import require
+
 CaccGainReading = Literal["sumo-defaults", "paper-literal"]
 LeaderRule = Literal["projected", "sumo"]
 VirtualLeaderBraking = Literal["emergency", "comfort"]
+YieldToMerging = Literal["none", "change-lane", "open-gap"]
 
 
 @dataclass(frozen=True)
@@ -71,3 +74,15 @@ class CaccConfig:
     at the emergency deceleration. ``"comfort"``: the command decelerates at most ``vehicle.decel_mps2``, and the
     virtual gap closes within comfort limits before P; a physical leader keeps the full braking authority. The
     paper leaves the formation open; docs/reference.md, "Forming the virtual platoon"."""
+    yield_to_merging: YieldToMerging = "none"
+    """Cooperative yielding of a main-road vehicle on the merge lane (lane 0) that believes a merging vehicle (on the
+    ramp or the acceleration lane) at most ``yield_distance_m`` ahead in the projected coordinate:
+    ``"change-lane"``: it asks SUMO to change to lane 1, which SL2015 does where it finds a safe gap (several main
+    lanes only); ``"open-gap"``: it also follows that merging vehicle as a virtual leader, with ``leaders = "sumo"``
+    (the projected rule's virtual platoon already does). ``"none"`` (default): neither
+    (:func:`rampmerge.control.lane_platoons.merging_ahead`; docs/reference.md, "Cooperative yielding")."""
+    yield_distance_m: float = 100.0
+    """How far ahead (m, projected) a merging vehicle makes a main-road vehicle yield."""
+
+    def __post_init__(self) -> None:
+        require(0.0 < self.yield_distance_m <= 1000.0, "cacc.yield_distance_m", self.yield_distance_m, "0 < m <= 1000")

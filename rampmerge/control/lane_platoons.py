@@ -71,3 +71,27 @@ def on_merge_lane(
     (CACC-TP, the policy, the shields) works on, so that its observation is relative to the target lane."""
     low, _ = covered_lanes(road, y_m, width_m, lane_width_m, main_lanes)
     return low == 0
+
+
+def merging_ahead(
+    ego_road: str,
+    ego_y_m: float,
+    ego_projected_m: float,
+    road: np.ndarray,
+    projected_m: np.ndarray,
+    width_m: float,
+    lane_width_m: float,
+    main_lanes: int,
+    within_m: float,
+) -> np.ndarray:
+    """Mask of the believed merging vehicles (on the ramp or the acceleration lane) at most ``within_m`` ahead of a
+    main-road ego on the merge lane (lane 0), in the projected coordinate: whom it yields to
+    (``cacc.yield_to_merging``). All false when the ego is not on the main road's lane 0."""
+    road, projected = np.asarray(road), np.asarray(projected_m, dtype=np.float64)
+    if ego_road in RAMP_ROADS:
+        return np.zeros(road.shape, dtype=bool)
+    ego_low, _ = covered_lanes(np.array([ego_road]), np.array([ego_y_m]), width_m, lane_width_m, main_lanes)
+    if ego_low[0] != 0:
+        return np.zeros(road.shape, dtype=bool)
+    ahead = projected - ego_projected_m
+    return np.isin(road, RAMP_ROADS) & (ahead > 0.0) & (ahead <= within_m)

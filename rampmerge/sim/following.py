@@ -13,8 +13,8 @@ import numpy as np
 
 from rampmerge.beliefs.state import BeliefSet, VehicleState
 from rampmerge.config import ExperimentConfig
-from rampmerge.control.cacc import FollowRequest, free_flow_speed_mps
-from rampmerge.control.lane_platoons import on_merge_lane, shares_a_lane
+from rampmerge.control.cacc import FollowRequest, follow_request, free_flow_speed_mps
+from rampmerge.control.lane_platoons import RAMP_ROADS, merging_ahead, on_merge_lane, shares_a_lane
 from rampmerge.control.leaders import STANDSTILL_MPS, Footprint, LaneView, footprints, look_ahead_m, view_ahead
 from rampmerge.nets.frame import NetFrame
 from rampmerge.sim.session import SumoSession
@@ -94,3 +94,71 @@ def sumo_rule_speed(
     if shown is None:
         return "free", "", float("nan"), v
     return "cacc", shown.leader_id, shown.gap_m, v
+
+
+def yield_request(config: ExperimentConfig, vid: str, s: VehicleState, believed: BeliefSet) -> FollowRequest | None:
+    """Cooperative yielding (``cacc.yield_to_merging``): a follow request for the nearest believed merging vehicle
+    ahead of a main-road vehicle on the merge lane, within ``cacc.yield_distance_m``; None when it does not yield."""
+    cacc, geometry = config.cacc, config.geometry
+    if cacc.yield_to_merging == "none" or s.road in RAMP_ROADS:
+        return None
+    mask = merging_ahead(
+        s.road, s.y_m, s.projected_m, believed.road, believed.projected_m, config.vehicle.width_m,
+        geometry.lane_width_m, geometry.main_lanes, cacc.yield_distance_m,
+    )  # fmt: skip
+    if not mask.any():
+        return None
+    return follow_request(vid, s.projected_m, config.vehicle.min_gap_m, believed, mask)
+
+
+def open_gap(
+    config: ExperimentConfig,
+    session: SumoSession,
+    dt: float,
+    vid: str,
+    s: VehicleState,
+    believed: BeliefSet,
+    answer: tuple,
+) -> tuple:
+    """``"open-gap"`` under SUMO's rule: a yielding vehicle (:func:`yield_request`) also follows the merging vehicle
+    as a virtual leader, braking for it at most at ``vehicle.decel_mps2`` (a courtesy to a vehicle on the other road,
+    not a collision response); the lower speed of that and of SUMO's rule (``answer``) applies."""
+    request = yield_request(config, vid, s, believed) if config.cacc.yield_to_merging == "open-gap" else None
+    if request is None:
+        return answer
+    vehicle = config.vehicle
+    v = session.follow_speed(vid, s.speed_mps, request.gap_m, request.leader_speed_mps, vehicle.decel_mps2,
+                             request.leader_id)  # fmt: skip
+    v = max(v, s.speed_mps - vehicle.decel_mps2 * dt)
+    return ("cacc", request.leader_id, request.gap_m, v) if v < answer[3] else answer
+
+
+#: How long one ``"change-lane"`` request to SUMO lasts (s); it is renewed every step the vehicle still yields.
+YIELD_REQUEST_S = 1.0
+
+
+def change_lane_to_yield(
+    config: ExperimentConfig,
+    frame: NetFrame,
+    session: SumoSession,
+    vid: str,
+    s: VehicleState,
+    believed: BeliefSet,
+    yielding: dict[str, str],
+) -> str:
+    """``"change-lane"`` on several main lanes: a yielding vehicle (:func:`yield_request`) on the main road's lane 0
+    asks SUMO to change to the lane on its left, which SL2015 does where it finds a safe gap. ``yielding`` maps each
+    vehicle yielding now to the merging vehicle it yields to; returns that vehicle's id when this one starts
+    yielding to it ("" otherwise), for ``events.csv``."""
+    request = None
+    if config.cacc.yield_to_merging == "change-lane" and config.geometry.main_lanes > 1:
+        request = yield_request(config, vid, s, believed)
+    info = frame.lanes.get(s.lane_id)
+    left = None if info is None else f"{info.edge_id}_{info.index + 1}"
+    if request is None or s.lane_id.startswith(":") or left not in frame.lanes:
+        yielding.pop(vid, None)
+        return ""
+    session.change_lane(vid, info.index + 1, YIELD_REQUEST_S)
+    started = yielding.get(vid) != request.leader_id
+    yielding[vid] = request.leader_id
+    return request.leader_id if started else ""

@@ -46,7 +46,7 @@ from rampmerge.nets.check import check_net_matches
 from rampmerge.nets.frame import NetFrame, load_frame
 from rampmerge.nets.geometry import MAIN_ADJUST, RAMP
 from rampmerge.seeding import RunSeeds
-from rampmerge.sim.following import lane_mates, merge_view, sumo_rule_speed, sumo_view
+from rampmerge.sim.following import change_lane_to_yield, lane_mates, merge_view, open_gap, sumo_rule_speed, sumo_view
 from rampmerge.sim.referee import Referee
 from rampmerge.sim.session import NO_LANE_CHANGE_MODE, SUMO_DEFAULT_LANE_CHANGE_MODE, CollisionRecord, SumoSession
 from rampmerge.sim.wiring import make_beliefs, make_referee, make_takeover
@@ -184,6 +184,7 @@ class Episode:
         self._merged: set[str] = set()
         self._removed: set[str] = set()
         self._braking_hard: set[str] = set()
+        self._yielding: dict[str, str] = {}  # cacc.yield_to_merging = "change-lane": whom each vehicle yields to
         # per vehicle, the leader its last command followed and whether it was virtual (on the other road)
         self._commanded_leader: dict[str, tuple[str, bool]] = {}
 
@@ -306,9 +307,8 @@ class Episode:
             request = next((r for lv in views for r in lv.requests), None)
         else:
             views = None
-            request = follow_request(
-                vid, s.projected_m, vehicle.min_gap_m, believed, lane_mates(self.config, s, believed)
-            )
+            mates = lane_mates(self.config, s, believed)
+            request = follow_request(vid, s.projected_m, vehicle.min_gap_m, believed, mates)
         use_sensor = prefers_sensor(request, believed, sensor.staleness_threshold_ms)
         if use_sensor != (vid in self._on_sensor):
             session.set_acc_fallback(vid, use_sensor)
@@ -321,7 +321,8 @@ class Episode:
             return "acc-sensor", sensed.vehicle_id, sensed.gap_m, v_next
         if views is not None:
             taken_over = self.referee is not None and vid in self.referee.active
-            return sumo_rule_speed(vehicle, session, self.dt, self.allowed(s.lane_id), taken_over, vid, s, views)
+            answer = sumo_rule_speed(vehicle, session, self.dt, self.allowed(s.lane_id), taken_over, vid, s, views)
+            return answer if taken_over else open_gap(self.config, session, self.dt, vid, s, believed, answer)
         if request is None:
             v_next = free_flow_speed_mps(
                 s.speed_mps, vehicle.accel_mps2, self.dt, self.allowed(s.lane_id), vehicle.max_speed_mps
@@ -362,6 +363,8 @@ class Episode:
             mv = active.get(vid)
             if mv is None:
                 session.set_speed(vid, v_next)
+                if yielded_to := change_lane_to_yield(config, self.frame, session, vid, s, believed, self._yielding):
+                    result.events.append((t, "yield", vid, yielded_to, "change-lane"))
             else:
                 action = None if actions is None else actions.get(vid)
                 self.takeover.command(mv, self.merge_beliefs(believed), v_next, action)
@@ -395,9 +398,8 @@ class Episode:
         if hard and vid not in self._braking_hard:
             leader_id, virtual = self._commanded_leader.get(vid, ("", False))
             kind = "virtual leader" if virtual else "physical leader" if leader_id else "no leader"
-            self.result.events.append(
-                (self.time_s, "emergency_brake", vid, leader_id, f"{-s.accel_mps2:.2f} m/s^2, {kind}")
-            )
+            detail = f"{-s.accel_mps2:.2f} m/s^2, {kind}"
+            self.result.events.append((self.time_s, "emergency_brake", vid, leader_id, detail))
         (self._braking_hard.add if hard else self._braking_hard.discard)(vid)
 
     def release(self, vehicle_id: str, outcome: str) -> MergeVehicle:

@@ -295,6 +295,11 @@ class SumoSession:
         """SUMO's lane-change mode bitset (:data:`NO_LANE_CHANGE_MODE`, :data:`SUMO_DEFAULT_LANE_CHANGE_MODE`)."""
         self._ls.vehicle.setLaneChangeMode(vehicle_id, mode)
 
+    def change_lane(self, vehicle_id: str, lane_index: int, duration_s: float) -> None:
+        """Ask SUMO for a lane change to ``lane_index`` of the vehicle's edge, for ``duration_s``; under SUMO's default
+        lane-change mode it changes only where it respects the others' speed and brake gaps."""
+        self._ls.vehicle.changeLane(vehicle_id, lane_index, duration_s)
+
     def move_to_xy(self, vehicle_id: str, x_m: float, y_m: float, heading_rad: float) -> None:
         """Place a vehicle's front bumper at paper (x, y) with heading Phi for SUMO's next step.
 
