@@ -126,7 +126,7 @@ def platoon_vehicles(
     check_platoon_count(traffic, geometry.adjusting_length_m, geometry.main_lanes)  # the count bounds memory
     draws = lane_draws(traffic, geometry.main_lanes)
     specs: list[VehicleSpec] = []
-    if traffic.platoon_start == "interleaved" and traffic.main_road and traffic.merge_road:
+    if traffic.platoon_start != "independent" and traffic.main_road and traffic.merge_road:
         specs = interleaved_start(rng, geometry.adjusting_length_m, first_lane_length_m, traffic, vehicle)
         draws = draws[2:]  # main lane 0 and the ramp are drawn; the further main lanes follow as usual
     for origin, lane, prefix in draws:
@@ -166,7 +166,11 @@ def interleaved_start(
     the gap to both its virtual leader (the vehicle ahead in projection) and its physical one (ahead on its own
     road) is insertion-safe (:func:`max_insertion_speed_mps`). So CACC meets no overlap and no gap it must brake
     hard to open; at the paper's densities the platoon starts slower than U(12, 18) m/s, because the two roads'
-    vehicles share one platoon's length. Ids as in the paper's start (``main.0``, ``ramp.0`` lead their roads)."""
+    vehicles share one platoon's length. Ids as in the paper's start (``main.0``, ``ramp.0`` lead their roads).
+
+    ``"equilibrium"`` lowers each speed further, to at most both leaders' speeds and both net gaps (projected gap
+    less length and standstill gap, SUMO's convention) over ``vehicle.headway_s``: the CACC's equilibrium, where
+    it neither closes in nor has to open a gap by braking. Slower still; the same positions as ``"interleaved"``."""
     counts = {origin: lane_count(rng, traffic, adjusting_m) for origin in ("main", "ramp")}
     n = counts["main"] + counts["ramp"]
     if n == 0:
@@ -192,6 +196,9 @@ def interleaved_start(
             if lead >= 0:
                 gap = before_p[i] - before_p[lead] - spacing
                 speeds[i] = min(speeds[i], max_insertion_speed_mps(gap, float(speeds[lead]), vehicle, margin))
+                if traffic.platoon_start == "equilibrium":
+                    net_gap = gap + traffic.insertion_margin_m  # projected gap - length - min gap
+                    speeds[i] = min(speeds[i], float(speeds[lead]), max(net_gap, 0.0) / vehicle.headway_s)
         last_of[str(roads[i])] = i
     specs: list[VehicleSpec] = []
     rank = {"main": 0, "ramp": 0}

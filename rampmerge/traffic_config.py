@@ -121,7 +121,7 @@ def braking_hard(accel_mps2: Any, decel_mps2: float) -> Any:
 
 
 TrafficMode = Literal["platoon", "inflow"]
-PlatoonStart = Literal["independent", "interleaved"]
+PlatoonStart = Literal["independent", "interleaved", "equilibrium"]
 
 
 @dataclass(frozen=True)
@@ -148,7 +148,9 @@ class TrafficConfig:
     platoon_start: PlatoonStart = "independent"
     """Platoon mode: ``"independent"`` (the paper's: each road drawn on its own, so the virtual platoon may start
     with overlapping members) or ``"interleaved"`` (main lane 0 and the ramp drawn as one virtual platoon with
-    insertion-safe projected gaps and speeds; :func:`rampmerge.traffic.interleaved_start`)."""
+    insertion-safe projected gaps and speeds; :func:`rampmerge.traffic.interleaved_start`) or ``"equilibrium"``
+    (interleaved, and each speed at most its leaders' and at most its net gaps over ``vehicle.headway_s``: CACC's
+    equilibrium, so no member starts closing in on another)."""
     main_road: bool = True
     """Place vehicles on the main road."""
     merge_road: bool = True

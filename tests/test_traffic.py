@@ -138,3 +138,30 @@ def test_the_interleaved_start_is_one_insertion_safe_virtual_platoon(seed):
     # ids count from the front of each road
     for origin in ("main", "ramp"):
         assert [s.vehicle_id for s in order if s.origin == origin][:1] == [f"{origin}.0"]
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_the_equilibrium_start_is_the_interleaved_one_at_cacc_equilibrium_speeds(seed):
+    lengths = {"main": 198.0, "ramp": 199.0}
+    equilibrium = platoon_vehicles(
+        np.random.default_rng(seed), RampGeometry(), lengths, TrafficConfig(platoon_start="equilibrium"), VEH
+    )
+    interleaved = platoon_vehicles(
+        np.random.default_rng(seed), RampGeometry(), lengths, TrafficConfig(platoon_start="interleaved"), VEH
+    )
+    assert [(s.vehicle_id, s.depart_pos_m) for s in equilibrium] == [
+        (s.vehicle_id, s.depart_pos_m) for s in interleaved
+    ]
+    order = sorted(equilibrium, key=lambda s: lengths[s.origin] - s.depart_pos_m)
+    before_p = [lengths[s.origin] - s.depart_pos_m for s in order]
+    slower = {s.vehicle_id: s.depart_speed_mps for s in interleaved}
+    for i in range(1, len(order)):
+        v = order[i].depart_speed_mps
+        assert v <= slower[order[i].vehicle_id]  # never faster than the interleaved start's
+        same_road = [j for j in range(i) if order[j].origin == order[i].origin]
+        for lead in {i - 1, *same_road[-1:]}:
+            net_gap = before_p[i] - before_p[lead] - VEH.length_m - VEH.min_gap_m
+            # CACC's equilibrium: no faster than the leader, and a time gap of at least the headway
+            assert v <= order[lead].depart_speed_mps + 1e-12
+            assert v * VEH.headway_s <= max(net_gap, 0.0) + 1e-9
