@@ -70,6 +70,25 @@ def test_the_multi_lane_family_has_its_own_id_and_keeps_the_callers_tables() -> 
         paper.close()
 
 
+def test_the_layout_families_drive_their_roads_in_both_faces() -> None:
+    for env_id, layout in (("rampmerge/MergeTaper-v0", "taper"), ("rampmerge/MergeLaneDrop-v0", "lane-drop")):
+        env = gymnasium.make(env_id, config=SHORT)
+        try:
+            assert env.unwrapped.scenario.geometry.layout == layout
+            obs, _ = env.reset(seed=3)
+            assert env.observation_space.contains(obs)
+        finally:
+            env.close()
+    parallel = rampmerge.envs.parallel_env("rampmerge/MergeLaneDrop-v0", config=SHORT)
+    try:
+        assert parallel.scenario.geometry.layout == "lane-drop"
+        assert parallel.scenario.sim.duration_s == SHORT["sim"]["duration_s"]
+        observations, _ = parallel.reset(seed=1)
+        assert observations and set(observations) <= set(parallel.possible_agents)
+    finally:
+        parallel.close()
+
+
 def test_gymnasium_env_checker_passes(gym_env) -> None:
     with warnings.catch_warnings():
         # the physical-unit action box and the unbounded observation are deliberate (docs/rl.md)
