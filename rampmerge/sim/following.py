@@ -150,9 +150,9 @@ def change_lane_to_yield(
     asks SUMO to change to the lane on its left, which SL2015 does where it finds a safe gap. ``yielding`` maps each
     vehicle yielding now to the merging vehicle it yields to; returns that vehicle's id when this one starts
     yielding to it ("" otherwise), for ``events.csv``."""
-    request = None
-    if config.cacc.yield_to_merging == "change-lane" and config.geometry.main_lanes > 1:
-        request = yield_request(config, vid, s, believed)
+    if config.cacc.yield_to_merging != "change-lane":  # the config refuses it on one main lane
+        return ""
+    request = yield_request(config, vid, s, believed)
     info = frame.lanes.get(s.lane_id)
     left = None if info is None else f"{info.edge_id}_{info.index + 1}"
     if request is None or s.lane_id.startswith(":") or left not in frame.lanes:
