@@ -12,7 +12,7 @@ TORCH_INDEX_URL ?=
 PIP_INDEX_FLAGS = $(if $(TORCH_INDEX_URL),--extra-index-url $(TORCH_INDEX_URL))
 CORE_VENV := .venv-core
 
-.PHONY: setup check-core demo test lint format docs nets bench fig-aor fig-peor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training train-seeds experiments demo-sweep multilane formation train train-lateral train-full train-smoke evaluate evaluate-lateral evaluate-v2x evaluate-shield evaluate-cacc-tp clean
+.PHONY: setup check-core demo test lint format docs nets bench fig-aor fig-peor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x eval-scenarios v2x-training train-seeds experiments demo-sweep multilane formation train train-lateral train-full train-smoke evaluate evaluate-lateral evaluate-v2x evaluate-shield evaluate-cacc-tp clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -116,6 +116,9 @@ eval-table: $(STAMP)  ## every merge controller (CACC-TP, sumo-lc, full and late
 eval-table-v2x: $(STAMP)  ## the evaluation table under ground truth and V2X beliefs (ESB-SPS and SB-SPS, 20 interferers, net off), 300 seeds from 7 000 000 -> results/eval-table-v2x/ (QUICK=1: 2 seeds)
 	$(BIN)/python experiments/rl/eval_table.py --quiet --beliefs truth,v2x-enhanced,v2x-standard --out results/eval-table-v2x$(if $(QUICK),-quick) --seeds $(if $(QUICK),2,300)
 
+eval-scenarios: $(STAMP)  ## CACC-TP, SUMO's lane changing and the shipped lateral policy on every road family (paper, three lanes, taper, lane drop), 300 seeds each from 7 100 000, ground truth, paired with CACC-TP -> results/eval-scenarios/ (QUICK=1: 2 seeds)
+	$(BIN)/python experiments/rl/eval_scenarios.py --quiet --out results/eval-scenarios$(if $(QUICK),-quick) $(if $(QUICK),--quick)
+
 v2x-training: $(STAMP)  ## fine-tune both shipped policies on ground truth, on ESB-SPS beliefs (20 interferers) and on the belief mixture, 3 seeds each; each alone under V2X and under ground truth on 100 seeds from 7 000 000 -> results/v2x-training/ (QUICK=1: 1 short iteration, 2 seeds)
 	$(BIN)/python experiments/rl/v2x_training.py --quiet --eval-beliefs v2x-enhanced,truth --out results/v2x-training$(if $(QUICK),-quick) $(if $(QUICK),--quick)
 
@@ -124,13 +127,15 @@ train-seeds: $(STAMP)  ## every policy variant (lateral, its observation / level
 
 # Every paper experiment. The full fig-training trains 3 seeds (~1.5 h); QUICK=1 runs everything reduced with the
 # shipped policies in a few minutes (CI runs it).
-experiments: demo-sweep multilane formation fig-aor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x v2x-training train-seeds  ## every paper experiment
+experiments: demo-sweep multilane formation fig-aor fig-aor-platform fig-platform fig-esb-regimes fig-coupled fig-trajectories fig-angles fig-objective fig-training eval-table eval-table-v2x eval-scenarios v2x-training train-seeds  ## every paper experiment
 
 MULTILANE_DIR = results/multilane$(if $(QUICK),-quick)
-multilane: $(STAMP)  ## one main lane vs three on the same seeds (per-lane leaders, SL2015 lane changes, CACC-TP) -> results/multilane[-quick]/ (two sweeps, paired.csv)
+multilane: $(STAMP)  ## one main lane vs three on the same seeds (per-lane leaders, SL2015 lane changes, CACC-TP), and three lanes with cooperative yielding (change-lane) -> results/multilane[-quick]/ (three sweeps, paired.csv, paired_yield.csv)
 	$(BIN)/rampmerge sweep experiments/multilane$(if $(QUICK),_quick).toml --out $(MULTILANE_DIR)/one-lane $(SWEEP_FLAGS)
 	$(BIN)/rampmerge sweep experiments/multilane$(if $(QUICK),_quick).toml --set geometry.main_lanes=3 --out $(MULTILANE_DIR)/three-lanes $(SWEEP_FLAGS)
 	$(BIN)/rampmerge compare $(MULTILANE_DIR)/one-lane $(MULTILANE_DIR)/three-lanes --out $(MULTILANE_DIR)/paired.csv
+	$(BIN)/rampmerge sweep experiments/multilane$(if $(QUICK),_quick).toml --set geometry.main_lanes=3 --set cacc.yield_to_merging=change-lane --out $(MULTILANE_DIR)/three-lanes-yield $(SWEEP_FLAGS)
+	$(BIN)/rampmerge compare $(MULTILANE_DIR)/three-lanes $(MULTILANE_DIR)/three-lanes-yield --out $(MULTILANE_DIR)/paired_yield.csv
 
 formation: $(STAMP)  ## emergency brakes under full vs comfort-bounded braking for virtual leaders: the first 2 s of the platoon start (300 held-out seeds) and inflow (1500 veh/h per road, 600 s, 30 seeds) -> results/formation[-quick]/{start,inflow}/
 	$(BIN)/rampmerge sweep experiments/formation$(if $(QUICK),_quick).toml --out results/formation$(if $(QUICK),-quick)/start $(SWEEP_FLAGS)
