@@ -64,6 +64,16 @@ def box_corners(
     return np.stack([x, y], axis=-1)
 
 
+def boxes_from_front_bumper(
+    x_m: ArrayLike, y_m: ArrayLike, heading_rad: ArrayLike, length_m: float, width_m: float
+) -> FloatArray:
+    """Body rectangles (..., 4, 2) of vehicles given by their front bumper's centre (SUMO's reference point, and
+    trajectories.csv's position): the body's centre lies half a length behind it along the heading."""
+    x, y, phi = (np.asarray(a, dtype=np.float64) for a in (x_m, y_m, heading_rad))
+    half = 0.5 * length_m
+    return box_corners(x - half * detmath.cos(phi), y - half * detmath.sin(phi), phi, length_m, width_m)
+
+
 def _edge_normals(corners: FloatArray) -> FloatArray:
     """The two distinct edge normals (unit) of rectangles given by corners (..., 4, 2): shape (..., 2, 2)."""
     e0 = corners[..., 1, :] - corners[..., 0, :]
@@ -132,14 +142,11 @@ class RoadArea:
         x = np.asarray(x_m, dtype=np.float64)
         y = np.asarray(y_m, dtype=np.float64)
         lo, hi = self.main_band_m
-        alo, ahi = self.accel_band_m
+        _, ahi = self.accel_band_m
         xlo, xhi = self.accel_x_range_m
         in_main = (y >= lo) & (y <= hi)
-        in_accel = (y >= alo) & (y <= ahi) & (x >= xlo) & (x <= xhi)
-        if self.geometry.layout == "taper":
-            g = self.geometry
-            share = np.clip((x - g.x_p_m) / g.merging_length_m, 0.0, 1.0)
-            in_accel &= y >= alo + share * g.lane_width_m
+        # the band's right edge: -1.5 R_w, or on a taper the narrowing edge (never below -1.5 R_w)
+        in_accel = (y >= self.geometry.accel_edge_y_m(x)) & (y <= ahi) & (x >= xlo) & (x <= xhi)
         return in_main | in_accel
 
     def offroad_boxes(self) -> FloatArray:

@@ -8,8 +8,8 @@ keeping defaults of its own: the net builder (:mod:`rampmerge.nets.plainxml`), t
 (:class:`rampmerge.control.collision.RoadArea`), the reward (:mod:`rampmerge.control.reward`), the two-point
 steering's target line (:class:`rampmerge.control.two_point.TwoPointConfig`), the scripted V2X scenario
 (:class:`rampmerge.v2x.scenarios.MergeScenarioConfig`) and the kinematic test bed
-(:class:`rampmerge.envs.kinematic_env.KinematicMergeConfig`). This module imports nothing but
-:mod:`rampmerge.config_io`, so every layer may depend on it.
+(:class:`rampmerge.envs.kinematic_env.KinematicMergeConfig`). This module imports nothing but numpy,
+:mod:`rampmerge.config_io` and :mod:`rampmerge.detmath`, so every layer may depend on it.
 
 Paper frame (the RL reward relies on it): x runs along the main road with x = 0 at point O (end of the
 acceleration lane) and point P (start of the acceleration lane) at x = -L_m; y = 0 on the main-lane
@@ -24,6 +24,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
 
 from rampmerge.config_io import require
 from rampmerge.detmath import scalar
@@ -121,13 +124,14 @@ class RampGeometry:
         (its lane runs beside the main road)."""
         return 0.0 if self.layout == "lane-drop" else self.ramp_angle_deg
 
-    def accel_edge_y_m(self, x_m: float) -> float:
-        """Paper y of the drivable area's right edge on the merge lane at ``x_m`` in P .. O: -1.5 R_w for a
-        full-width acceleration lane; for a taper it rises linearly to the main lane's edge, -0.5 R_w, at O."""
+    def accel_edge_y_m(self, x_m: ArrayLike) -> float | np.ndarray:
+        """Paper y of the drivable area's right edge on the merge lane at ``x_m`` (a number or an array): -1.5 R_w for
+        a full-width acceleration lane; for a taper it rises linearly from there at P to the main lane's edge,
+        -0.5 R_w, at O (and stays at -1.5 R_w before P)."""
         w = self.lane_width_m
         if self.layout != "taper":
             return -1.5 * w
-        share = min(max((x_m - self.x_p_m) / self.merging_length_m, 0.0), 1.0)
+        share = np.clip((np.asarray(x_m, dtype=np.float64) - self.x_p_m) / self.merging_length_m, 0.0, 1.0)
         return -1.5 * w + share * w
 
     def ramp_start_xy(self) -> tuple[float, float]:

@@ -89,7 +89,6 @@ def _off_the_taper(config: ExperimentConfig, rows: list[tuple], outcomes: dict[s
     the merge zone is a ``road_edge`` (unless it collided). SUMO keeps a vehicle inside its lane, and its lanes have
     one width, so this can only happen on a taper (``geometry.layout = "taper"``), whose lane narrows in the
     drivable area and not in SUMO: a vehicle that is still in the taper where it has become too narrow for it."""
-    from rampmerge import detmath
     from rampmerge.control import collision
     from rampmerge.nets.geometry import MERGE_ZONE
     from rampmerge.sim.loop import TRAJECTORY_COLUMNS
@@ -102,10 +101,7 @@ def _off_the_taper(config: ExperimentConfig, rows: list[tuple], outcomes: dict[s
     if not mine:
         return outcomes
     x, y, phi = (np.array([r[col[k]] for r in mine], dtype=float) for k in ("x_m", "y_m", "heading_rad"))
-    length_m = config.vehicle.length_m
-    # the body's centre: half a length behind the front bumper (trajectories.csv's position) along the heading
-    cx, cy = x - 0.5 * length_m * detmath.cos(phi), y - 0.5 * length_m * detmath.sin(phi)
-    corners = collision.box_corners(cx, cy, phi, length_m, config.vehicle.width_m)
+    corners = collision.boxes_from_front_bumper(x, y, phi, config.vehicle.length_m, config.vehicle.width_m)
     road = collision.RoadArea(config.geometry, config.merge.ramp_tail_m)
     off = collision.road_edge_violation(corners, road, config.merge.road_edge_check)
     judged = dict(outcomes)

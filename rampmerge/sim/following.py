@@ -14,7 +14,7 @@ import numpy as np
 from rampmerge.beliefs.state import BeliefSet, VehicleState
 from rampmerge.config import ExperimentConfig
 from rampmerge.control.cacc import FollowRequest, follow_request, free_flow_speed_mps
-from rampmerge.control.lane_platoons import RAMP_ROADS, merging_ahead, on_merge_lane, shares_a_lane
+from rampmerge.control.lane_platoons import merging_ahead, on_merge_lane, shares_a_lane
 from rampmerge.control.leaders import STANDSTILL_MPS, Footprint, LaneView, footprints, look_ahead_m, view_ahead
 from rampmerge.nets.frame import NetFrame
 from rampmerge.sim.session import SumoSession
@@ -98,10 +98,9 @@ def sumo_rule_speed(
 
 def yield_request(config: ExperimentConfig, vid: str, s: VehicleState, believed: BeliefSet) -> FollowRequest | None:
     """Cooperative yielding (``cacc.yield_to_merging``): a follow request for the nearest believed merging vehicle
-    ahead of a main-road vehicle on the merge lane, within ``cacc.yield_distance_m``; None when it does not yield."""
+    ahead of a main-road vehicle on the merge lane, within ``cacc.yield_distance_m``; None when it does not yield
+    (the callers ask only under their own ``cacc.yield_to_merging``)."""
     cacc, geometry = config.cacc, config.geometry
-    if cacc.yield_to_merging == "none" or s.road in RAMP_ROADS:
-        return None
     mask = merging_ahead(
         s.road, s.y_m, s.projected_m, believed.road, believed.projected_m, config.vehicle.width_m,
         geometry.lane_width_m, geometry.main_lanes, cacc.yield_distance_m,

@@ -16,7 +16,6 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from rampmerge import detmath
 from rampmerge.beliefs.state import VehicleState
 from rampmerge.control import bicycle, collision
 from rampmerge.control.takeover import MergeVehicle, TakeoverSetup
@@ -74,7 +73,7 @@ class Referee:
         xs = np.array([s.x_m for s in truth.values()])
         ys = np.array([s.y_m for s in truth.values()])
         phis = np.array([s.heading_rad for s in truth.values()])
-        corners = self.boxes_from_front(xs, ys, phis)
+        corners = collision.boxes_from_front_bumper(xs, ys, phis, self.length_m, self.width_m)
         ref_xy = np.stack([xs, ys], axis=-1).reshape(-1, 2)
         # off every lane of the net (SUMO found none for the pose) is a road-edge violation as well
         return {
@@ -82,17 +81,6 @@ class Referee:
             for vid, mv in self.active.items()
             if vid in truth
         }
-
-    def boxes_from_front(self, x_m: NDArray, y_m: NDArray, heading_rad: NDArray) -> NDArray[np.float64]:
-        """Body rectangles (n, 4, 2) of vehicles given by front-bumper positions (SUMO's reference point)."""
-        half = 0.5 * self.length_m
-        return collision.box_corners(
-            x_m - half * detmath.cos(heading_rad),
-            y_m - half * detmath.sin(heading_rad),
-            heading_rad,
-            self.length_m,
-            self.width_m,
-        )
 
     def box_of(self, mv: MergeVehicle) -> NDArray[np.float64]:
         st = mv.state

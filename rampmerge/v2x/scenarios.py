@@ -124,6 +124,7 @@ class MergeScenario:
         th = np.deg2rad(g.ramp_heading_deg)
         self._ramp_len = g.adjusting_length_m / scalar.cos(th)  # the ramp spans L_a in x (module docstring)
         self._cos, self._sin = scalar.cos(th), scalar.sin(th)
+        self._ramp_heading_rad = th
         total_s = cfg.duration_s
         road, sigma0, speed = [], [], []
         v_max = cfg.speed_mean_mps + cfg.speed_spread_mps
@@ -239,9 +240,7 @@ class MergeScenario:
                 x[:, is_scn], y[:, is_scn] = sx[:, scn], sy[:, scn]
                 moving = (self.scenario_time_s(subframes) > 0)[:, None]
                 v[:, is_scn] = np.where(moving, self.speed_mps[scn][None, :], 0.0)
-                h[:, is_scn] = np.where(self.road[scn] == 0, 0.0, np.deg2rad(self.cfg.geometry.ramp_heading_deg))[
-                    None, :
-                ]
+                h[:, is_scn] = np.where(self.road[scn] == 0, 0.0, self._ramp_heading_rad)[None, :]
                 road[:, is_scn] = self.road[scn][None, :]
             if itf.size:
                 ix, iy, ih = self.interferer_xy(subframes)
